@@ -1,0 +1,89 @@
+// Role interface: a body in the fluid (fish_body, rigid_shape).
+// All quantities SI, world frame. z is up; planar bodies move in x, y and yaw.
+#pragma once
+
+#include <rheo/plugin_base.hpp>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <vector>
+
+namespace rheo {
+
+// Force and torque on one link; torque about the link's centre of mass.
+struct Wrench {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();   // N
+  Eigen::Vector3d torque = Eigen::Vector3d::Zero();  // N m
+};
+
+struct LinkState {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  // centre of mass, m
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  // of the centre of mass, m/s
+  Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();  // rad/s
+};
+
+struct BodyState {
+  LinkState root;                       // the head link
+  double heading = 0;                   // yaw of the root's forward (+x body) axis, rad, wrapped to (-pi, pi]
+  std::vector<double> joint_positions;  // rad
+  std::vector<double> joint_velocities; // rad/s
+  std::vector<LinkState> links;         // every link, root first
+};
+
+// Surface markers, structure of arrays in host memory, world frame; valid until the next
+// update_markers() or step(). `link[i]` is the link marker i moves with.
+struct MarkerView {
+  std::size_t count = 0;
+  const double* x = nullptr;   // m
+  const double* y = nullptr;
+  const double* z = nullptr;
+  const double* vx = nullptr;  // m/s
+  const double* vy = nullptr;
+  const double* vz = nullptr;
+  const double* area = nullptr;  // m^2, sums to the surface area
+  const std::int32_t* link = nullptr;
+};
+
+class RHEO_EXPORT Body : public Plugin {
+ public:
+  static constexpr Kind kind = Kind::Body;
+
+  // Back to the scene's initial state (at rest, joints at zero unless configured).
+  virtual void reset(std::uint64_t seed) = 0;
+
+  // Place the root (tasks do this at episode start); joints keep their values, velocities zero.
+  virtual void set_root_pose(const Eigen::Vector3d& position, double heading) = 0;
+
+  virtual BodyState state() const = 0;
+  virtual std::size_t num_links() const = 0;
+  virtual std::size_t num_joints() const = 0;     // actuated joints
+  virtual std::vector<double> effort_limits() const = 0;  // N m, per actuated joint
+
+  // Joint torques (N m) held until the next call; clamped to the effort limits.
+  virtual void set_joint_torques(std::span<const double> torques) = 0;
+
+  // Hydrodynamic wrench on each link (num_links() of them) for the next step().
+  virtual void apply_wrenches(std::span<const Wrench> wrenches) = 0;
+
+  // Advance the dynamics by dt seconds.
+  virtual void step(double dt) = 0;
+
+  // Move the markers to the current pose (skinning). Cheap to call once per step.
+  virtual void update_markers() = 0;
+  virtual MarkerView markers() const = 0;
+
+  // Volume (m^3) and mass (kg) of the whole body: couplers use them for the enclosed-fluid terms.
+  virtual double volume() const = 0;
+  virtual double mass() const = 0;
+
+  // VTK XML PolyData (.vtp) of the markers (and the surface where there is one).
+  virtual void write_surface(const std::filesystem::path& file) const = 0;
+};
+
+}  // namespace rheo
