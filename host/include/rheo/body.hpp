@@ -82,6 +82,11 @@ class RHEO_EXPORT Body : public Plugin {
   virtual double volume() const = 0;
   virtual double mass() const = 0;
 
+  // Length along the body's forward axis (m) and each actuated joint's distance from the
+  // nose (m): what a gait needs to turn a midline wave into joint angles. Empty for rigid bodies.
+  virtual double length() const = 0;
+  virtual std::vector<double> joint_arclengths() const = 0;
+
   // VTK XML PolyData (.vtp) of the markers (and the surface where there is one).
   virtual void write_surface(const std::filesystem::path& file) const = 0;
 };
