@@ -31,6 +31,9 @@ struct TaskSpec {
   bool needs_body = false;  // true: the scene must have [body] (and [fluid], [coupler] when needs_fluid)
   bool needs_fluid = false;
   int max_steps = 0;        // control steps before truncation
+  // Fluid-free tasks with their own time step (pendulum: 0.05 s): the environment's control_dt
+  // (and so World::time()) follows it instead of [run].control_dt. 0: use [run].control_dt.
+  double control_dt = 0;
 };
 
 struct StepOutcome {
