@@ -25,3 +25,22 @@ function(rheo_add_plugin name)
   target_link_options(${target} PRIVATE -Wl,--no-undefined)
   install(TARGETS ${target} LIBRARY DESTINATION ${RHEO_PLUGIN_INSTALL_DIR})
 endfunction()
+
+# rheo_conformance(<plugin names...>)
+#
+# Registers plugins for the conformance suite. In the Rheo tree the names are collected in the
+# global property RHEO_PLUGIN_NAMES and tests/ adds one CTest entry `conformance.<name>` each
+# (label `conformance`). Out of tree (find_package(Rheo)) the entries are added here directly,
+# running the installed rheo-conformance on this build's plugins/ folder.
+function(rheo_conformance)
+  if(RHEO_CONFORMANCE_EXECUTABLE)
+    foreach(name IN LISTS ARGN)
+      add_test(NAME conformance.${name}
+               COMMAND ${RHEO_CONFORMANCE_EXECUTABLE} --plugin ${name}
+                       --plugin-path ${RHEO_PLUGIN_BUILD_DIR})
+      set_tests_properties(conformance.${name} PROPERTIES LABELS conformance)
+    endforeach()
+  else()
+    set_property(GLOBAL APPEND PROPERTY RHEO_PLUGIN_NAMES ${ARGN})
+  endif()
+endfunction()
