@@ -14,6 +14,7 @@ endif()
 
 add_executable(rheo_tasks_tests
   tests/test_pendulum.cpp
+  tests/test_gait.cpp
 )
 target_link_libraries(rheo_tasks_tests PRIVATE rheo_tasks_core GTest::gtest_main)
 target_compile_options(rheo_tasks_tests PRIVATE ${RHEO_WARNINGS})
