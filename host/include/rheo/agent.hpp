@@ -40,6 +40,11 @@ class RHEO_EXPORT Agent : public Plugin {
   // An action within spec.action. explore=false: the deterministic (evaluation) action.
   virtual std::vector<double> act(std::span<const double> observation, bool explore) = 0;
 
+  // False for agents that learn something other than a policy (the flow estimator): their act()
+  // throws Error, so runners refuse them in simulate/train/evaluate and conformance suites skip
+  // the action checks.
+  virtual bool has_policy() const { return true; }
+
   // Every environment transition, in order. Learning agents store it and may update;
   // the returned metrics (losses, alpha...) are logged when not empty.
   virtual std::map<std::string, double> observe(const Transition& t) = 0;
