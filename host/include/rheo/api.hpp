@@ -13,6 +13,10 @@
 //   RHEO_PLUGIN_LIBRARY(register_plugins)
 #pragma once
 
+// Any standard header defines _GLIBCXX_USE_CXX11_ABI, which the build tag below reads; without
+// one included first the tag would say "other-stdlib" whatever the library is.
+#include <cstddef>
+
 #define RHEO_API_VERSION_DEFAULT 1
 #ifndef RHEO_API_VERSION
 #define RHEO_API_VERSION RHEO_API_VERSION_DEFAULT
