@@ -93,6 +93,16 @@ class RHEO_EXPORT FluidSolver : public Plugin {
   // VTK XML ImageData (.vti, binary appended): velocity (m/s), density (kg/m^3), vorticity magnitude (1/s).
   virtual void write_fields(const std::filesystem::path& file) = 0;
 
+  // Optional (validation cases, custom initial states): put every cell at equilibrium with the
+  // given fields, host arrays in the layout of velocity() / density(), lattice units; `density`
+  // may be null (rho = 1). Like reset(), steps_done() restarts at 0 and the force field is kept
+  // cleared. Returns false when the backend does not support it (the default).
+  virtual bool set_equilibrium(const float* density, const float* velocity) {
+    (void)density;
+    (void)velocity;
+    return false;
+  }
+
   // Device backends: wait for queued work; the CUDA stream the coupler should enqueue on.
   virtual void synchronize() {}
   virtual void* stream() { return nullptr; }
