@@ -18,7 +18,13 @@ struct SourceLocation {
   // "FILE:LINE:COL" (or just "FILE" / "<scene>" when line is unknown).
   std::string str() const {
     std::string s = file.empty() ? std::string("<scene>") : file;
-    if (line > 0) s += ":" + std::to_string(line) + ":" + std::to_string(column);
+    // Appended piece by piece: `":" + std::to_string(...)` trips GCC 12's false -Wrestrict.
+    if (line > 0) {
+      s += ':';
+      s += std::to_string(line);
+      s += ':';
+      s += std::to_string(column);
+    }
     return s;
   }
 };
