@@ -1,6 +1,10 @@
 # Tasks: pendulum, ats, pfc, swim (one plugin library), the gait header, and their tests.
 add_library(rheo_tasks_core STATIC
   src/pendulum.cpp
+  src/fish_observation.cpp
+  src/ats.cpp
+  src/path.cpp
+  src/pfc.cpp
 )
 target_include_directories(rheo_tasks_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rheo_tasks_core PUBLIC rheo::api)
@@ -9,12 +13,14 @@ target_compile_options(rheo_tasks_core PRIVATE ${RHEO_WARNINGS})
 
 rheo_add_plugin(tasks SOURCES src/register.cpp LIBRARIES rheo_tasks_core)
 if(COMMAND rheo_conformance)
-  rheo_conformance(pendulum)
+  rheo_conformance(pendulum ats pfc)
 endif()
 
 add_executable(rheo_tasks_tests
   tests/test_pendulum.cpp
   tests/test_gait.cpp
+  tests/test_ats.cpp
+  tests/test_pfc.cpp
 )
 target_link_libraries(rheo_tasks_tests PRIVATE rheo_tasks_core GTest::gtest_main)
 target_compile_options(rheo_tasks_tests PRIVATE ${RHEO_WARNINGS})

@@ -1,5 +1,7 @@
 // The tasks library's single entry point: registers every task plugin.
+#include "rheo_tasks/ats.hpp"
 #include "rheo_tasks/pendulum.hpp"
+#include "rheo_tasks/pfc.hpp"
 
 #include <rheo/plugin.hpp>
 
@@ -13,6 +15,12 @@ void register_tasks(rheo::Registry& r) {
   using rheo::Task;
   r.add<Task>("pendulum", "Gymnasium Pendulum-v1 (fluid-free swing-up)", rheo::tasks::Pendulum::schema(),
               [](const Config& c, const Context&) { return std::make_unique<rheo::tasks::Pendulum>(c); });
+  r.add<Task>("ats", "Approaching Target and Stay: reach a point and hold it (the paper's ATS)",
+              rheo::tasks::Ats::schema(),
+              [](const Config& c, const Context&) { return std::make_unique<rheo::tasks::Ats>(c); });
+  r.add<Task>("pfc", "path following (circle or polyline) with the ATS observation toward a look-ahead point",
+              rheo::tasks::Pfc::schema(),
+              [](const Config& c, const Context&) { return std::make_unique<rheo::tasks::Pfc>(c); });
 }
 
 }  // namespace
