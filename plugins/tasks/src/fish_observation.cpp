@@ -1,5 +1,6 @@
 #include "rheo_tasks/fish_observation.hpp"
 
+#include "rheo_tasks/flow_state.hpp"
 #include "rheo_tasks/math.hpp"
 
 #include <rheo/errors.hpp>
@@ -38,7 +39,7 @@ RobotState robot_state(const BodyState& s) {
 }
 
 FishObservation fish_observation(const RobotState& robot, const Eigen::Vector2d& target, const Flow& flow,
-                                 FlowState flow_state) {
+                                 FlowState mode) {
   const double c = std::cos(robot.heading), s = std::sin(robot.heading);
   const double v_forward = c * robot.velocity.x() + s * robot.velocity.y();
   const double v_lateral = -s * robot.velocity.x() + c * robot.velocity.y();
@@ -55,9 +56,10 @@ FishObservation fish_observation(const RobotState& robot, const Eigen::Vector2d&
   for (double w : robot.joint_velocities) v.push_back(w);
   v.push_back(o.d);
   v.push_back(o.eta);
-  if (flow_state == FlowState::Oracle) {
-    v.push_back(wrap_angle(flow.direction - robot.heading));
-    v.push_back(flow.speed - robot.velocity.norm());
+  if (mode == FlowState::Oracle) {
+    const auto s_flow = tasks::flow_state(robot.heading, v_forward, v_lateral, flow);
+    v.push_back(s_flow[0]);
+    v.push_back(s_flow[1]);
   } else {
     v.push_back(0.0);
     v.push_back(0.0);

@@ -206,3 +206,32 @@ TEST(Ats, RefusesABodyWithOtherJoints) {
 
 }  // namespace
 }  // namespace rheo::tasks
+
+#include "rheo_tasks/flow_state.hpp"
+
+namespace rheo::tasks {
+namespace {
+
+TEST(Ats, FlowStateHeaderMatchesTheObservation) {
+  KinematicBody body;
+  testing::TestWorld world;
+  world.body_ptr = &body;
+  world.flow_value = Flow{2.5, 0.25};
+  AtsParams p;
+  p.random_start = false;
+  p.start_heading = -2.0;
+  Ats task(p);
+  task.reset(1, world);
+  body.set_velocity({0.03, -0.04});
+  const auto obs = task.observe(world).observation;
+  const auto s = flow_state(obs, world.flow_value);
+  const std::size_t i = flow_state_index(obs.size());
+  EXPECT_EQ(i, 13u);
+  EXPECT_EQ(s[0], obs[i]);
+  EXPECT_EQ(s[1], obs[i + 1]);
+  EXPECT_NEAR(s[0], wrap_angle(2.5 + 2.0), 1e-12);
+  EXPECT_NEAR(s[1], 0.25 - 0.05, 1e-12);
+}
+
+}  // namespace
+}  // namespace rheo::tasks
