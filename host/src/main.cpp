@@ -42,6 +42,15 @@ PluginRegistry load_plugins(const std::vector<std::string>& dirs, bool& ok) {
   return registry;
 }
 
+std::string join_names(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) {
+    if (!out.empty()) out += ", ";
+    out += n;
+  }
+  return out;
+}
+
 int report(const SceneError& e) {
   std::cerr << e.what() << "\n";
   const auto n = e.diagnostics().size();
@@ -187,10 +196,20 @@ int command_bench_fluid(const BenchArgs& args) {
     std::cerr << "error: --plugin " << args.plugin << ": " << *reason << "\n";
     return kExitError;
   }
+  const PluginInfo* plugin = registry.find(args.plugin);
+  if (!plugin || plugin->kind() != Kind::Fluid) {
+    const auto names = registry.names_of_kind(Kind::Fluid);
+    std::string message = "--plugin: error: ";
+    message += plugin ? "'" + args.plugin + "' is a " + to_string(plugin->kind()) + " plugin, not a fluid plugin"
+                      : "unknown fluid plugin '" + args.plugin + "'";
+    if (auto near = nearest_match(args.plugin, names); !plugin && !near.empty()) message += "; did you mean '" + near + "'?";
+    message += names.empty() ? " (no fluid plugins were found on the plugin path)" : " fluid plugins found: " + join_names(names);
+    std::cerr << message << "\n";
+    return kExitError;
+  }
   std::vector<std::string> sets;
   for (const auto& s : args.sets) sets.push_back(s.starts_with("fluid.") ? s : "fluid." + s);
-  const PluginInfo* plugin = registry.find(args.plugin);
-  if (plugin && plugin->schema.find("cells"))
+  if (plugin->schema.find("cells"))
     sets.push_back("fluid.cells=[" + args.cells + "]");
   ResolvedScene scene = load_scene_text(text, "--plugin", sets, registry);
   if (&bench_fluid == nullptr) {

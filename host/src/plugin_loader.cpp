@@ -56,6 +56,8 @@ std::vector<fs::path> plugin_search_path(const std::vector<fs::path>& explicit_d
     while (std::getline(list, entry, ':'))
       if (!entry.empty()) path.emplace_back(entry);
   }
+  // Hermetic runs (tests, CI of a single plugin): only the explicit directories and the variable.
+  if (const char* only = std::getenv("RHEO_NO_DEFAULT_PLUGIN_PATH"); only && std::string(only) == "1") return path;
   std::error_code ec;
   const fs::path exe = boost::dll::program_location(ec);
 #ifdef RHEO_BUILD_DIR

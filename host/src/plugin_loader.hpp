@@ -20,7 +20,8 @@ struct LibraryInfo {
 
 // The plugin path in search order: explicit directories (--plugin-path), then RHEO_PLUGIN_PATH
 // (':'-separated), then the build tree's plugins/ folder (only for executables running from the
-// build tree) and the install prefix's lib/rheo/plugins (relative to the executable).
+// build tree) and the install prefix's lib/rheo/plugins (relative to the executable). With
+// RHEO_NO_DEFAULT_PLUGIN_PATH=1 only the first two are searched.
 // Throws rheo::Error if an explicit directory does not exist.
 std::vector<std::filesystem::path> plugin_search_path(const std::vector<std::filesystem::path>& explicit_dirs);
 

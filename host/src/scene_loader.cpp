@@ -385,7 +385,7 @@ class Validator {
     if (!plugin) {
       std::string message = "unknown " + kind + " plugin '" + name + "'";
       if (auto near = nearest_match(name, names); !near.empty()) message += "; did you mean '" + near + "'?";
-      fail(entry->value_where, message + " " + available);
+      fail(entry->value_where, message + (message.ends_with("?") ? " " : "; ") + available);
       return nullptr;
     }
     if (plugin->kind() != role.kind) {
