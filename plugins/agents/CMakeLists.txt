@@ -1,0 +1,55 @@
+# Agents: sac, flow_estimator, estimated_flow_controller, open_loop (one plugin library, libtorch).
+find_package(Torch REQUIRED)
+find_package(ZLIB REQUIRED)
+
+add_library(rheo_agents_core STATIC
+  src/npz.cpp
+  src/nn.cpp
+  src/replay_buffer.cpp
+  src/sac.cpp
+  src/flow_estimator.cpp
+  src/estimated_flow_controller.cpp
+  src/open_loop.cpp
+)
+target_include_directories(rheo_agents_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# torch as a SYSTEM include: its headers are not warning-clean under RHEO_WARNINGS.
+target_include_directories(rheo_agents_core SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
+target_link_libraries(rheo_agents_core PUBLIC rheo::api ${TORCH_LIBRARIES} PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS})
+set_target_properties(rheo_agents_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(rheo_agents_core PRIVATE ${RHEO_WARNINGS})
+
+rheo_add_plugin(agents SOURCES src/plugin.cpp LIBRARIES rheo_agents_core)
+if(COMMAND rheo_conformance)
+  rheo_conformance(sac flow_estimator open_loop)
+endif()
+
+include(GoogleTest)
+add_executable(rheo_agents_tests
+  tests/test_npz.cpp
+  tests/test_sac.cpp
+  tests/test_open_loop.cpp
+  tests/test_flow_estimator.cpp
+)
+target_link_libraries(rheo_agents_tests PRIVATE rheo_agents_core GTest::gtest_main)
+target_compile_options(rheo_agents_tests PRIVATE ${RHEO_WARNINGS})
+gtest_discover_tests(rheo_agents_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60
+                     ENVIRONMENT "OPENBLAS_NUM_THREADS=1")
+
+# Learning tests against the pendulum task (rheo_tasks_core, when the tasks folder is built).
+if(TARGET rheo_tasks_core)
+  add_executable(rheo_agents_learning_tests tests/test_pendulum_learning.cpp tests/test_estimated_flow_controller.cpp)
+  target_link_libraries(rheo_agents_learning_tests PRIVATE rheo_agents_core rheo_tasks_core GTest::gtest_main)
+  target_compile_options(rheo_agents_learning_tests PRIVATE ${RHEO_WARNINGS})
+  gtest_discover_tests(rheo_agents_learning_tests PROPERTIES LABELS validation DISCOVERY_TIMEOUT 60
+                       ENVIRONMENT "OPENBLAS_NUM_THREADS=1")
+endif()
+
+# Tools: the SAC update benchmark and the multi-seed pendulum acceptance run.
+add_executable(rheo_agents_bench tools/bench_sac_update.cpp)
+target_link_libraries(rheo_agents_bench PRIVATE rheo_agents_core)
+target_compile_options(rheo_agents_bench PRIVATE ${RHEO_WARNINGS})
+if(TARGET rheo_tasks_core)
+  add_executable(rheo_agents_pendulum tools/pendulum_acceptance.cpp)
+  target_link_libraries(rheo_agents_pendulum PRIVATE rheo_agents_core rheo_tasks_core)
+  target_compile_options(rheo_agents_pendulum PRIVATE ${RHEO_WARNINGS})
+endif()
