@@ -24,6 +24,9 @@ Schema run_schema() {
   s.integer("eval_episodes", "1", 10, "episodes per evaluation").min(1);
   s.integer("checkpoint_interval", "1", 10, "train: checkpoint every this many episodes (0: only at the end)").min(0);
   s.string("checkpoint", "", "evaluate / train_estimator: checkpoint folder of a trained agent to load");
+  s.real("simulation_dt", "s", 0.0,
+         "a body without a fluid steps with this dt (0: one step per control step); with a fluid, its dt rules")
+      .range(0.0, 100.0);
   s.real("max_wall_time", "s", 0.0, "stop cleanly (checkpoint written) after this much wall time (0: no limit)").min(0.0);
   return s;
 }
