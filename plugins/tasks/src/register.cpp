@@ -2,6 +2,7 @@
 #include "rheo_tasks/ats.hpp"
 #include "rheo_tasks/pendulum.hpp"
 #include "rheo_tasks/pfc.hpp"
+#include "rheo_tasks/swim.hpp"
 
 #include <rheo/plugin.hpp>
 
@@ -21,6 +22,9 @@ void register_tasks(rheo::Registry& r) {
   r.add<Task>("pfc", "path following (circle or polyline) with the ATS observation toward a look-ahead point",
               rheo::tasks::Pfc::schema(),
               [](const Config& c, const Context&) { return std::make_unique<rheo::tasks::Pfc>(c); });
+  r.add<Task>("swim", "prescribed carangiform swimming (no actions): speed, tail-beat frequency, Strouhal number",
+              rheo::tasks::Swim::schema(),
+              [](const Config& c, const Context&) { return std::make_unique<rheo::tasks::Swim>(c); });
 }
 
 }  // namespace
