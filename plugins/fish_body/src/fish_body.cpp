@@ -1,0 +1,431 @@
+#include "rheo_fish/bodies.hpp"
+
+#include <rheo/errors.hpp>
+
+#include <Eigen/Cholesky>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+namespace rheo::fish {
+
+void SkinnedMarkers::resize_output() {
+  const std::size_t n = rest.size();
+  x.assign(n, 0.0);
+  y.assign(n, 0.0);
+  z.assign(n, 0.0);
+  vx.assign(n, 0.0);
+  vy.assign(n, 0.0);
+  vz.assign(n, 0.0);
+}
+
+MarkerView SkinnedMarkers::view() const {
+  MarkerView m;
+  m.count = rest.size();
+  m.x = x.data();
+  m.y = y.data();
+  m.z = z.data();
+  m.vx = vx.data();
+  m.vy = vy.data();
+  m.vz = vz.data();
+  m.area = area.data();
+  m.link = main_link.data();
+  return m;
+}
+
+Schema fish_body_schema() {
+  Schema s;
+  s.string("root", "planar", "root joint of the head: planar (x, y, yaw; z fixed) or free (6 DOF)").choices({"planar", "free"});
+  s.real("length", "m", 0.32, "body length of the built-in fish (nose to tail tip)").range(0.01, 10.0);
+  s.real("width", "m", 0.05, "largest width of the built-in fish").range(0.001, 10.0);
+  s.real("height", "m", 0.08, "largest height of the built-in fish (body and caudal fin)").range(0.001, 10.0);
+  s.string("mesh", "", "OBJ surface mesh instead of the built-in fish (nose toward +x, z up); empty: built-in");
+  s.real("mesh_scale", "1", 1.0, "factor applied to the OBJ mesh coordinates (to metres)").range(1e-6, 1e6);
+  s.real("density", "kg/m^3", 1000.0, "body density (1000: neutrally buoyant in the default fluid)").range(1.0, 1e5);
+  s.reals("joint_positions", "1", {0.3, 0.45, 0.6, 0.75}, "actuated joints' distances from the nose, fractions of the length, increasing").range(0.01, 0.99);
+  s.reals("joint_limits", "rad", {0.13, 0.52, 0.52, 0.52}, "symmetric limit of each actuated joint (one value: all)").range(0.0, 3.1);
+  s.real("effort_limit", "N m", 2.0, "largest torque of each actuated joint (FishGym koi: 2)").range(0.0, 1e4);
+  s.real("joint_stiffness", "N m/rad", 0.0, "passive spring of each actuated joint toward zero").range(0.0, 1e4);
+  s.real("joint_damping", "N m s/rad", 0.0, "passive damping of each actuated joint").range(0.0, 1e4);
+  s.reals("passive_joint_positions", "1", {}, "unactuated (tail) joints' distances from the nose, fractions of the length").range(0.01, 0.99);
+  s.real("passive_joint_limit", "rad", 0.52, "symmetric limit of the passive joints").range(0.0, 3.1);
+  s.real("passive_stiffness", "N m/rad", 0.02, "spring of each passive joint toward zero").range(0.0, 1e4);
+  s.real("passive_damping", "N m s/rad", 0.0005, "damping of each passive joint").range(0.0, 1e4);
+  s.integer("markers", "1", 10000, "surface markers (Poisson-disk samples) for the coupler").range(10, 2000000);
+  s.integer("marker_seed", "1", 1, "seed of the marker sampling (same seed, same markers)").min(0);
+  s.real("candidate_factor", "1", 20.0, "candidates per marker for weighted sample elimination").range(2.0, 50.0);
+  s.real("skin_blend", "1", 0.02, "half-width of the skinning blend across each joint, fraction of the length").range(0.0, 0.2);
+  s.integer("substeps", "1", 4, "RK4 substeps per step (body time step = step / substeps)").range(1, 1000);
+  s.real("mass_resolution", "m", 0.0005, "grid spacing of the mass-property integration").range(1e-6, 0.1);
+  s.reals("position", "m", {0.0, 0.0, 0.0}, "initial centre of mass of the head link (x, y, z)");
+  s.real("heading", "rad", 0.0, "initial yaw of the head's forward (+x) axis").range(-7.0, 7.0);
+  s.reals("initial_joint_velocities", "rad/s", {}, "initial velocity of each actuated joint (empty: at rest)");
+  return s;
+}
+
+namespace {
+
+struct JointDef {
+  double s;
+  bool actuated;
+  double limit, stiffness, damping;
+};
+
+Mat3 yaw_matrix(double heading) { return Eigen::AngleAxisd(heading, Vec3::UnitZ()).toRotationMatrix(); }
+
+// The top two links of a skinning weight vector.
+void top_two(const std::vector<double>& w, std::array<std::int32_t, 2>& links, std::array<double, 2>& weights) {
+  std::vector<std::size_t> order(w.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return w[a] > w[b]; });
+  links = {std::int32_t(order[0]), -1};
+  weights = {1.0, 0.0};
+  if (w.size() > 1 && w[order[1]] > 0) {
+    links[1] = std::int32_t(order[1]);
+    const double sum = w[order[0]] + w[order[1]];
+    weights = {w[order[0]] / sum, w[order[1]] / sum};
+  }
+}
+
+}  // namespace
+
+FishBody::FishBody(const Config& config, const Context& context) {
+  planar_ = config.get<std::string>("root") == "planar";
+  substeps_ = config.get<int>("substeps");
+  const std::string mesh_file = config.get<std::string>("mesh");
+  if (mesh_file.empty()) {
+    length_ = config.get<double>("length");
+    mesh_ = make_fish_mesh(length_, config.get<double>("width"), config.get<double>("height"));
+  } else {
+    try {
+      mesh_ = load_obj_mesh(mesh_file, config.get<double>("mesh_scale"));
+    } catch (const std::exception& e) {
+      config.fail("mesh", e.what());
+    }
+    length_ = mesh_.bbox_max().x() - mesh_.bbox_min().x();
+  }
+
+  const auto positions = config.get<std::vector<double>>("joint_positions");
+  auto limits = config.get<std::vector<double>>("joint_limits");
+  if (limits.size() == 1) limits.assign(positions.size(), limits[0]);
+  if (limits.size() != positions.size())
+    config.fail("joint_limits", "needs one value or one per actuated joint (" + std::to_string(positions.size()) + "), got " +
+                                    std::to_string(limits.size()));
+  for (std::size_t k = 1; k < positions.size(); ++k)
+    if (positions[k] <= positions[k - 1]) config.fail("joint_positions", "must be increasing (nose to tail)");
+  std::vector<JointDef> joints;
+  for (std::size_t k = 0; k < positions.size(); ++k)
+    joints.push_back({positions[k], true, limits[k], config.get<double>("joint_stiffness"), config.get<double>("joint_damping")});
+  for (double s : config.get<std::vector<double>>("passive_joint_positions"))
+    joints.push_back({s, false, config.get<double>("passive_joint_limit"), config.get<double>("passive_stiffness"),
+                      config.get<double>("passive_damping")});
+  std::stable_sort(joints.begin(), joints.end(), [](const JointDef& a, const JointDef& b) { return a.s < b.s; });
+  const double blend = config.get<double>("skin_blend");
+  for (std::size_t k = 0; k < joints.size(); ++k) {
+    const double gap = k == 0 ? joints[0].s : joints[k].s - joints[k - 1].s;
+    if (gap < 2.0 * blend + 1e-9)
+      config.fail(joints[k].actuated ? "joint_positions" : "passive_joint_positions",
+                  "joints must be increasing and at least 2 x skin_blend (" + std::to_string(2 * blend) + ") apart from each other and the nose");
+  }
+  if (!joints.empty() && 1.0 - joints.back().s < 2.0 * blend)
+    config.fail("skin_blend", "the last joint is closer than 2 x skin_blend to the tail");
+
+  links_ = joints.size() + 1;
+  link_origin_.assign(links_, Vec3::Zero());
+  for (std::size_t k = 0; k < joints.size(); ++k) {
+    cuts_.push_back(-joints[k].s * length_);
+    link_origin_[k + 1] = Vec3(cuts_.back(), 0, 0);
+    limit_.push_back(joints[k].limit);
+    stiffness_.push_back(joints[k].stiffness);
+    damping_.push_back(joints[k].damping);
+    if (joints[k].actuated) actuated_.push_back(k);
+  }
+  effort_.assign(actuated_.size(), config.get<double>("effort_limit"));
+  torque_.assign(actuated_.size(), 0.0);
+  wrench_.assign(links_, Wrench{});
+
+  const double density = config.get<double>("density");
+  props_ = link_mass_properties(mesh_, cuts_, density, config.get<double>("mass_resolution"));
+  for (std::size_t k = 0; k < links_; ++k)
+    if (props_[k].mass <= 0)
+      config.fail("mass_resolution", "link " + std::to_string(k) + " has no volume at this resolution (joints too close, or mesh too thin)");
+  volume_ = mass_ = 0;
+  for (const auto& p : props_) {
+    volume_ += p.volume;
+    mass_ += p.mass;
+  }
+
+  // Dynamics model: planar root = x and y slides and a yaw hinge through two massless connectors;
+  // free root = one 6-DOF joint. Links hinge about their z axis at each joint.
+  auto link_inertia = [&](std::size_t k) {
+    return spatial_inertia(props_[k].mass, props_[k].com - link_origin_[k], props_[k].inertia);
+  };
+  if (planar_) {
+    model_.add_body({-1, JointType::Px, Transform{}, Mat6::Zero()});
+    model_.add_body({0, JointType::Py, Transform{}, Mat6::Zero()});
+    model_.add_body({1, JointType::Rz, Transform{}, link_inertia(0)});
+    first_link_body_ = 2;
+  } else {
+    model_.add_body({-1, JointType::Free, Transform{}, link_inertia(0)});
+    first_link_body_ = 0;
+  }
+  for (std::size_t k = 1; k < links_; ++k) {
+    Transform tree;
+    tree.r = link_origin_[k] - link_origin_[k - 1];
+    model_.add_body({first_link_body_ + int(k) - 1, JointType::Rz, tree, link_inertia(k)});
+    joint_v_.push_back(model_.v_index(first_link_body_ + int(k)));
+  }
+
+  auto p = config.get<std::vector<double>>("position");
+  if (p.size() != 3) config.fail("position", "needs 3 numbers (x, y, z)");
+  initial_position_ = Eigen::Vector3d(p[0], p[1], p[2]);
+  initial_heading_ = config.get<double>("heading");
+  initial_joint_velocity_ = config.get<std::vector<double>>("initial_joint_velocities");
+  if (!initial_joint_velocity_.empty() && initial_joint_velocity_.size() != actuated_.size())
+    config.fail("initial_joint_velocities", "needs one value per actuated joint (" + std::to_string(actuated_.size()) + ")");
+
+  // Markers: Poisson-disk samples of the rest surface, skinned to the links.
+  const auto samples = sample_surface(mesh_, std::size_t(config.get<int>("markers")),
+                                      std::uint64_t(config.get<std::int64_t>("marker_seed")), config.get<double>("candidate_factor"));
+  markers_.rest = samples.points;
+  markers_.area = samples.area;
+  for (const auto& pt : markers_.rest) {
+    std::array<std::int32_t, 2> l;
+    std::array<double, 2> w;
+    top_two(skinning_weights(pt.x(), cuts_, blend * length_), l, w);
+    markers_.links.push_back(l);
+    markers_.weights.push_back(w);
+    markers_.main_link.push_back(l[0]);
+  }
+  markers_.resize_output();
+  for (const auto& pt : mesh_.vertices) {
+    std::array<std::int32_t, 2> l;
+    std::array<double, 2> w;
+    top_two(skinning_weights(pt.x(), cuts_, blend * length_), l, w);
+    vertex_links_.push_back(l);
+    vertex_weights_.push_back(w);
+  }
+  if (context.log)
+    context.log->info("fish_body: " + std::to_string(links_) + " links, mass " + std::to_string(mass_) + " kg, volume " +
+                      std::to_string(volume_) + " m^3, " + std::to_string(markers_.rest.size()) + " markers, surface " +
+                      std::to_string(samples.mesh_area) + " m^2");
+  reset(0);
+}
+
+void FishBody::reset(std::uint64_t) {
+  q_ = model_.neutral_configuration();
+  v_ = VecX::Zero(model_.nv());
+  set_root_pose(initial_position_, initial_heading_);
+  for (std::size_t a = 0; a < initial_joint_velocity_.size(); ++a) v_[joint_v_[actuated_[a]]] = initial_joint_velocity_[a];
+  std::fill(torque_.begin(), torque_.end(), 0.0);
+  wrench_.assign(links_, Wrench{});
+  update_markers();
+}
+
+void FishBody::set_root_pose(const Eigen::Vector3d& position, double heading) {
+  const Vec3 nose = position - yaw_matrix(heading) * props_[0].com;
+  if (planar_) {
+    q_[0] = nose.x();
+    q_[1] = nose.y();
+    q_[2] = heading;
+    model_.body(0).tree.r = Vec3(0, 0, nose.z());
+  } else {
+    q_.segment<3>(0) = nose;
+    const Eigen::Quaterniond rot(Eigen::AngleAxisd(heading, Vec3::UnitZ()));
+    q_[3] = rot.w();
+    q_[4] = rot.x();
+    q_[5] = rot.y();
+    q_[6] = rot.z();
+  }
+  v_.setZero();
+  update_markers();
+}
+
+void FishBody::set_joint_torques(std::span<const double> torques) {
+  if (torques.size() != actuated_.size())
+    throw Error("fish_body: set_joint_torques got " + std::to_string(torques.size()) + " torques for " +
+                std::to_string(actuated_.size()) + " actuated joints");
+  for (std::size_t a = 0; a < torques.size(); ++a) {
+    if (!std::isfinite(torques[a])) throw Error("fish_body: non-finite joint torque");
+    torque_[a] = std::clamp(torques[a], -effort_[a], effort_[a]);
+  }
+}
+
+void FishBody::apply_wrenches(std::span<const Wrench> wrenches) {
+  if (wrenches.size() != links_)
+    throw Error("fish_body: apply_wrenches got " + std::to_string(wrenches.size()) + " wrenches for " + std::to_string(links_) + " links");
+  wrench_.assign(wrenches.begin(), wrenches.end());
+}
+
+std::vector<Vec6> FishBody::external_forces(const VecX& q) const {
+  std::vector<Vec6> f(model_.num_bodies(), Vec6::Zero());
+  const auto X0 = model_.kinematics(q);
+  for (std::size_t k = 0; k < links_; ++k) {
+    const int b = link_body(k);
+    const Mat3& E = X0[b].E;  // world -> link rotation
+    const Vec3 com_offset = E.transpose() * (props_[k].com - link_origin_[k]);
+    const Vec3 moment = wrench_[k].torque + com_offset.cross(wrench_[k].force);  // about the link origin
+    f[b].head<3>() = E * moment;
+    f[b].tail<3>() = E * wrench_[k].force;
+  }
+  return f;
+}
+
+VecX FishBody::acceleration(const VecX& q, const VecX& v) const {
+  VecX tau = VecX::Zero(model_.nv());
+  for (std::size_t j = 0; j < joint_v_.size(); ++j) {
+    const int iv = joint_v_[j];
+    const int iq = iv + (planar_ ? 0 : 1);  // free root: 7 position vs 6 velocity coordinates
+    tau[iv] = -stiffness_[j] * q[iq] - damping_[j] * v[iv];
+  }
+  for (std::size_t a = 0; a < actuated_.size(); ++a) tau[joint_v_[actuated_[a]]] += torque_[a];
+  return model_.forward_dynamics(q, v, tau, external_forces(q));
+}
+
+bool FishBody::enforce_joint_limits(double h, const VecX& accel) {
+  // Speculative joint stops: a joint whose predicted angle at the end of the substep,
+  // q + h v + h^2 a / 2, passes its limit gets an inelastic joint-space impulse that makes it
+  // arrive at the limit instead. Joint-space impulses are internal: linear and angular momentum are
+  // unchanged. Gauss-Seidel sweeps handle joints coupled through the mass matrix.
+  auto qi = [&](std::size_t j) { return joint_v_[j] + (planar_ ? 0 : 1); };
+  auto predicted = [&](std::size_t j) {
+    const int iv = joint_v_[j];
+    return q_[qi(j)] + h * v_[iv] + 0.5 * h * h * accel[iv];
+  };
+  std::vector<std::size_t> active;
+  for (std::size_t j = 0; j < joint_v_.size(); ++j)
+    if (std::abs(predicted(j)) > limit_[j] * (1 + 1e-12) + 1e-12) active.push_back(j);
+  if (active.empty()) return false;
+  const auto M = model_.mass_matrix(q_).ldlt();
+  std::vector<VecX> column(active.size());
+  for (std::size_t a = 0; a < active.size(); ++a) column[a] = M.solve(VecX::Unit(model_.nv(), joint_v_[active[a]]));
+  for (int sweep = 0; sweep < 8; ++sweep)
+    for (std::size_t a = 0; a < active.size(); ++a) {
+      const std::size_t j = active[a];
+      const int iv = joint_v_[j];
+      const double end = predicted(j);
+      if (std::abs(end) <= limit_[j]) continue;
+      const double stop = end > 0 ? limit_[j] : -limit_[j];
+      const double target = (stop - q_[qi(j)] - 0.5 * h * h * accel[iv]) / h;
+      v_ += ((target - v_[iv]) / column[a][iv]) * column[a];
+    }
+  return true;
+}
+
+void FishBody::step(double dt) {
+  if (!(dt > 0)) throw Error("fish_body: step needs dt > 0");
+  const double h = dt / substeps_;
+  for (int s = 0; s < substeps_; ++s) {
+    // Classical RK4 on (q, v); torques and world-frame wrenches held over the step.
+    VecX a1 = acceleration(q_, v_);
+    for (int pass = 0; pass < 4 && enforce_joint_limits(h, a1); ++pass) a1 = acceleration(q_, v_);
+    const VecX r1 = model_.configuration_rate(q_, v_);
+    const VecX q2 = q_ + 0.5 * h * r1, v2 = v_ + 0.5 * h * a1;
+    const VecX a2 = acceleration(q2, v2), r2 = model_.configuration_rate(q2, v2);
+    const VecX q3 = q_ + 0.5 * h * r2, v3 = v_ + 0.5 * h * a2;
+    const VecX a3 = acceleration(q3, v3), r3 = model_.configuration_rate(q3, v3);
+    const VecX q4 = q_ + h * r3, v4 = v_ + h * a3;
+    const VecX a4 = acceleration(q4, v4), r4 = model_.configuration_rate(q4, v4);
+    q_ += (h / 6.0) * (r1 + 2 * r2 + 2 * r3 + r4);
+    v_ += (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4);
+    model_.normalize(q_);
+  }
+  if (!q_.allFinite() || !v_.allFinite()) throw DivergenceError("fish_body: the body state became non-finite");
+}
+
+double FishBody::energy() const {
+  double e = model_.kinetic_energy(q_, v_);
+  for (std::size_t j = 0; j < joint_v_.size(); ++j) {
+    const double q = q_[joint_v_[j] + (planar_ ? 0 : 1)];
+    e += 0.5 * stiffness_[j] * q * q;
+  }
+  return e;
+}
+
+void FishBody::link_kinematics(std::vector<Mat3>& R, std::vector<Vec3>& origin, std::vector<Vec3>& omega,
+                               std::vector<Vec3>& v_origin) const {
+  const auto X0 = model_.kinematics(q_);
+  const auto vel = model_.velocities(q_, v_);
+  R.resize(links_);
+  origin.resize(links_);
+  omega.resize(links_);
+  v_origin.resize(links_);
+  for (std::size_t k = 0; k < links_; ++k) {
+    const int b = link_body(k);
+    R[k] = X0[b].E.transpose();
+    origin[k] = X0[b].r;
+    omega[k] = R[k] * vel[b].head<3>();
+    v_origin[k] = R[k] * vel[b].tail<3>();
+  }
+}
+
+BodyState FishBody::state() const {
+  std::vector<Mat3> R;
+  std::vector<Vec3> o, w, vo;
+  link_kinematics(R, o, w, vo);
+  BodyState st;
+  for (std::size_t k = 0; k < links_; ++k) {
+    LinkState l;
+    const Vec3 c = R[k] * (props_[k].com - link_origin_[k]);
+    l.position = o[k] + c;
+    l.orientation = Eigen::Quaterniond(R[k]);
+    l.velocity = vo[k] + w[k].cross(c);
+    l.angular_velocity = w[k];
+    st.links.push_back(l);
+  }
+  st.root = st.links[0];
+  st.heading = std::atan2(R[0](1, 0), R[0](0, 0));
+  for (std::size_t a = 0; a < actuated_.size(); ++a) {
+    const int iv = joint_v_[actuated_[a]];
+    st.joint_positions.push_back(q_[iv + (planar_ ? 0 : 1)]);
+    st.joint_velocities.push_back(v_[iv]);
+  }
+  return st;
+}
+
+void FishBody::update_markers() {
+  std::vector<Mat3> R;
+  std::vector<Vec3> o, w, vo;
+  link_kinematics(R, o, w, vo);
+  const std::ptrdiff_t n = std::ptrdiff_t(markers_.rest.size());
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    Vec3 x = Vec3::Zero(), v = Vec3::Zero();
+    for (int s = 0; s < 2; ++s) {
+      const std::int32_t k = markers_.links[i][s];
+      if (k < 0) continue;
+      const Vec3 arm = R[k] * (markers_.rest[i] - link_origin_[k]);
+      x += markers_.weights[i][s] * (o[k] + arm);
+      v += markers_.weights[i][s] * (vo[k] + w[k].cross(arm));
+    }
+    markers_.x[i] = x.x();
+    markers_.y[i] = x.y();
+    markers_.z[i] = x.z();
+    markers_.vx[i] = v.x();
+    markers_.vy[i] = v.y();
+    markers_.vz[i] = v.z();
+  }
+}
+
+std::vector<double> FishBody::joint_arclengths() const {
+  std::vector<double> s;
+  for (std::size_t j : actuated_) s.push_back(-cuts_[j]);
+  return s;
+}
+
+void FishBody::write_surface(const std::filesystem::path& file) const {
+  std::vector<Mat3> R;
+  std::vector<Vec3> o, w, vo;
+  link_kinematics(R, o, w, vo);
+  std::vector<Vec3> pts(mesh_.vertices.size(), Vec3::Zero());
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    for (int s = 0; s < 2; ++s) {
+      const std::int32_t k = vertex_links_[i][s];
+      if (k >= 0) pts[i] += vertex_weights_[i][s] * (o[k] + R[k] * (mesh_.vertices[i] - link_origin_[k]));
+    }
+  write_vtp(file, markers_, pts, mesh_.triangles);
+}
+
+}  // namespace rheo::fish
