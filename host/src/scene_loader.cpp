@@ -214,11 +214,72 @@ struct RawSection {
   }
 };
 
+// TOML++ 3.3's is_non_ascii_horizontal_whitespace() reaches __builtin_unreachable() for many
+// non-ASCII code points (found by tests/fuzz: "[s\uFE3F...]"), and the parser asks it about
+// characters outside strings and comments. TOML allows non-ASCII only inside strings and
+// comments anyway, so such a character elsewhere is refused here, before the parser sees it.
+// Also refused: non-ASCII right after a line-ending backslash in a """string""" (the parser
+// skips whitespace there with the same function).
+std::optional<Diagnostic> non_ascii_outside_strings(std::string_view text, const std::string& file) {
+  enum class State { Normal, Comment, Basic, Literal, MultiBasic, MultiLiteral } state = State::Normal;
+  std::uint32_t line = 1, column = 1;
+  bool after_continuation = false;  // in a """string""", inside the whitespace after a line-ending '\'
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    const bool ascii = static_cast<unsigned char>(c) < 0x80;
+    auto starts = [&](std::string_view s) { return text.substr(i, s.size()) == s; };
+    if (!ascii && (state == State::Normal || (state == State::MultiBasic && after_continuation)))
+      return Diagnostic{SourceLocation{file, line, column},
+                        "non-ASCII character outside a string or comment (TOML keys and values are ASCII; put text in "
+                        "a \"string\")"};
+    switch (state) {
+      case State::Normal:
+        if (c == '#') state = State::Comment;
+        else if (starts("\"\"\"")) state = State::MultiBasic, i += 2, column += 2;
+        else if (starts("'''")) state = State::MultiLiteral, i += 2, column += 2;
+        else if (c == '"') state = State::Basic;
+        else if (c == '\'') state = State::Literal;
+        break;
+      case State::Comment:
+        if (c == '\n') state = State::Normal;
+        break;
+      case State::Basic:
+        if (c == '\\' && i + 1 < text.size() && text[i + 1] != '\n') ++i, ++column;
+        else if (c == '"' || c == '\n') state = State::Normal;
+        break;
+      case State::Literal:
+        if (c == '\'' || c == '\n') state = State::Normal;
+        break;
+      case State::MultiBasic:
+        if (after_continuation && c != ' ' && c != '\t' && c != '\n' && c != '\r') after_continuation = false;
+        if (c == '\\') {
+          std::size_t j = i + 1;
+          while (j < text.size() && (text[j] == ' ' || text[j] == '\t' || text[j] == '\r')) ++j;
+          if (j < text.size() && text[j] == '\n') after_continuation = true;
+          else if (i + 1 < text.size()) ++i, ++column;  // an escape: skip the escaped character
+        } else if (starts("\"\"\"")) {
+          state = State::Normal, i += 2, column += 2;
+        }
+        break;
+      case State::MultiLiteral:
+        if (starts("'''")) state = State::Normal, i += 2, column += 2;
+        break;
+    }
+    if (text[i] == '\n') ++line, column = 1;
+    else ++column;
+  }
+  return std::nullopt;
+}
+
 class Validator {
  public:
   Validator(std::string file, const PluginRegistry& plugins) : file_(std::move(file)), plugins_(plugins) {}
 
   ResolvedScene run(std::string_view text, const std::vector<std::string>& overrides) {
+    if (auto refused = non_ascii_outside_strings(text, file_)) {
+      diagnostics_.push_back(*refused);
+      throw_all();
+    }
     toml::table document;
     try {
       document = toml::parse(text, std::string_view(file_));
@@ -532,24 +593,31 @@ class Validator {
     return false;
   }
 
+  // Comments must stay on their line, whatever a plugin's doc string holds.
+  static std::string one_line(std::string text) {
+    for (char& c : text)
+      if (c == '\n' || c == '\r') c = ' ';
+    return text;
+  }
+
   std::string render(const ResolvedScene& scene) const {
     std::ostringstream out;
     out << "# Resolved scene: every key of every section, defaults filled in.\n"
-        << "# Source: " << file_ << "\n"
+        << "# Source: " << one_line(file_) << "\n"
         << "# Written by rheo (plugin API " << kApiVersion << "); `rheo run` on this file reproduces the run.\n";
     auto section = [&](const std::string& name, const std::string& doc, const Schema& schema,
                        const PluginInfo* plugin) {
       const Section* s = scene.find(name);
       if (!s) return;
-      out << "\n[" << name << "]\n# " << doc << "\n";
-      if (plugin) out << "plugin = " << quote(plugin->name) << "  # " << plugin->summary << "\n";
+      out << "\n[" << name << "]\n# " << one_line(doc) << "\n";
+      if (plugin) out << "plugin = " << quote(plugin->name) << "  # " << one_line(plugin->summary) << "\n";
       for (const auto& p : schema.params()) {
         const auto& entry = s->config.entry(p.name);
         std::string line = p.name + " = " + format_value(entry.value);
         if (line.size() < 40) line.resize(40, ' ');
         std::string comment = "  # ";
         if (!p.unit.empty() && p.unit != "1") comment += "[" + p.unit + "] ";
-        comment += p.doc;
+        comment += one_line(p.doc);
         if (defaulted_.count(name + "." + p.name)) comment += " (default)";
         out << line << comment << "\n";
       }

@@ -97,3 +97,25 @@ TEST(LoadScene, NestedTablesAndTopLevelKeysAreRefused) {
         << e.what();
   }
 }
+
+// Regression for the crash tests/fuzz found (TOML++ 3.3 reaches __builtin_unreachable on
+// non-ASCII characters where it expects whitespace): refused before parsing, with a location;
+// non-ASCII text in comments and strings stays fine.
+TEST(LoadScene, NonAsciiOutsideStringsIsRefusedBeforeParsing) {
+  const auto plugins = registry_with_probe();
+  const auto ok = load_scene_text("# Réynolds number über alles\n[scene]\nname = \"fisch-\xC3\xA9\"\ndescription = '''µ\n'''\n",
+                                  "u.toml", {}, plugins);
+  EXPECT_EQ(ok.host("scene").get<std::string>("name"), "fisch-\xC3\xA9");
+  for (const std::string bad : {std::string("[flow]\nspeeds = [0.0, 0.0\xCB\xAA]\n"), std::string("[s\xEF\xB8\xBFx]\n"),
+                                std::string("[scene]\ndescription = \"\"\"a\\\n  \xC3\xA9\"\"\"\n")}) {
+    try {
+      load_scene_text(bad, "u.toml", {}, plugins);
+      FAIL() << "accepted: " << bad;
+    } catch (const SceneError& e) {
+      ASSERT_EQ(e.diagnostics().size(), 1u);
+      EXPECT_NE(e.diagnostics()[0].message.find("non-ASCII character outside a string or comment"), std::string::npos)
+          << e.what();
+      EXPECT_GT(e.diagnostics()[0].where.line, 0u);
+    }
+  }
+}
