@@ -106,7 +106,7 @@ TEST(LoadScene, NonAsciiOutsideStringsIsRefusedBeforeParsing) {
   const auto ok = load_scene_text("# Réynolds number über alles\n[scene]\nname = \"fisch-\xC3\xA9\"\ndescription = '''µ\n'''\n",
                                   "u.toml", {}, plugins);
   EXPECT_EQ(ok.host("scene").get<std::string>("name"), "fisch-\xC3\xA9");
-  for (const std::string bad : {std::string("[flow]\nspeeds = [0.0, 0.0\xCB\xAA]\n"), std::string("[s\xEF\xB8\xBFx]\n"),
+  for (const std::string& bad : {std::string("[flow]\nspeeds = [0.0, 0.0\xCB\xAA]\n"), std::string("[s\xEF\xB8\xBFx]\n"),
                                 std::string("[scene]\ndescription = \"\"\"a\\\n  \xC3\xA9\"\"\"\n")}) {
     try {
       load_scene_text(bad, "u.toml", {}, plugins);
