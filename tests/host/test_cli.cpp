@@ -390,7 +390,7 @@ TEST_F(Cli, HelpAndVersion) {
   EXPECT_EQ(r.code, 0);
   EXPECT_NE(r.output.find("rheo 0."), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("plugin API 1"), std::string::npos) << r.output;
-  for (const std::string& command : {"--help", "run --help", "check --help", "plugins --help", "bench fluid --help"}) {
+  for (const char* command : {"--help", "run --help", "check --help", "plugins --help", "bench fluid --help"}) {
     r = run(command);
     EXPECT_EQ(r.code, 0) << command << "\n" << r.output;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << command << "\n" << r.output;
