@@ -16,7 +16,7 @@ using testing::KinematicBody;
 using testing::TestWorld;
 constexpr double pi = std::numbers::pi;
 
-// The paper's circle: centre (2, 2), radius 1, clockwise, starting at the leftmost point.
+// The paper's circle (radius 1, clockwise), here about (2, 2), starting at the leftmost point.
 Path paper_circle() { return Path::circle({2, 2}, 1.0, true, pi); }
 
 TEST(Path, CircleClosestPoint) {
@@ -102,7 +102,10 @@ void put(KinematicBody& b, Eigen::Vector2d c, double h) {
 TEST(Pfc, ObservationIsTheAtsObservationTowardQ) {
   Fixture f;
   f.world.flow_value = Flow{0.0, 0.2};
-  Pfc pfc{PfcParams{}};
+  PfcParams pp;
+  pp.path = paper_circle();
+  pp.plane_z = 0.5;
+  Pfc pfc(pp);
   pfc.reset(1, f.world);
   EXPECT_NEAR((f.body.centroid() - Eigen::Vector2d(1, 2)).norm(), 0, 1e-12);  // starts on the path
   put(f.body, {0.8, 2.0}, 0.3);
@@ -151,6 +154,7 @@ TEST(Pfc, MetricsCrossTrackCoverageRheotaxis) {
   Fixture f;
   f.world.flow_value = Flow{0.0, 0.2};  // flow toward +x: upstream is -x (pi)
   PfcParams p;
+  p.path = paper_circle();
   p.max_steps = 1000;
   p.rheotaxis_window = 1.0;
   Pfc pfc(p);

@@ -46,8 +46,8 @@ TEST(Swim, DrivesTheJointsWithTheGait) {
   Swim task(p);
   EXPECT_EQ(task.spec().action.size(), 0u);
   const auto obs = task.reset(1, world);
-  EXPECT_NEAR(obs[0], 1.0, 1e-12);
-  EXPECT_NEAR(obs[1], 2.0, 1e-12);
+  EXPECT_NEAR(obs[0], -1.0, 1e-12);
+  EXPECT_NEAR(obs[1], 0.0, 1e-12);
   world.time_value = 0.1;
   task.substep(world);
   // Joints at zero: torque = kp * target, targets from gait.hpp for this body (L = 0.32 m).

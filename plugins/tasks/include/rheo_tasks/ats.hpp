@@ -16,7 +16,7 @@ namespace rheo::tasks {
 
 struct AtsParams {
   int joints = 4;
-  Eigen::Vector3d target{2.0, 2.0, 0.5};  // m; z is the swimming plane
+  Eigen::Vector3d target{0.0, 0.0, 0.0};  // m; z is the swimming plane (the fluid box is centred at 0 by default)
   double boundary_radius = 0.5;           // R_B, m
   double start_radius = 0.5;              // m
   bool random_start = true;

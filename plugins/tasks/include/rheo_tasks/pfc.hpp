@@ -21,8 +21,8 @@ namespace rheo::tasks {
 
 struct PfcParams {
   int joints = 4;
-  Path path = Path::circle({2.0, 2.0}, 1.0, true, std::numbers::pi);
-  double plane_z = 0.5;            // m
+  Path path = Path::circle({0.0, 0.0}, 1.0, true, std::numbers::pi);
+  double plane_z = 0.0;            // m
   double look_ahead = 0.3;         // R_E, m
   double reward_delta = 18;        // 1/m
   double max_cross_track = 1.0;    // m; terminated beyond it (0: never)

@@ -18,7 +18,7 @@ namespace rheo::tasks {
 
 struct SwimParams {
   gait::GaitParams gait;
-  Eigen::Vector3d start{1.0, 2.0, 0.5};  // centroid start (x, y) and swimming plane z, m
+  Eigen::Vector3d start{-1.0, 0.0, 0.0};  // centroid start (x, y) and swimming plane z, m
   double start_heading = 0;              // rad
   int max_steps = 50;                    // control steps (10 s at 0.2 s)
   double measure_cycles = 3;             // tail beats at the end over which metrics are taken
