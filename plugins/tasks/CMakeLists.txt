@@ -28,3 +28,12 @@ target_link_libraries(rheo_tasks_tests PRIVATE rheo_tasks_core GTest::gtest_main
 target_compile_options(rheo_tasks_tests PRIVATE ${RHEO_WARNINGS})
 include(GoogleTest)
 gtest_discover_tests(rheo_tasks_tests PROPERTIES LABELS unit)
+
+# ATS end to end through the `rheo` executable on a coarse CPU scene (needs lbm_cpu, ibm,
+# fish_body and the agents' open_loop; skips with the reason when they are not built).
+if(TARGET rheo)
+  add_test(NAME tasks.ats_scripted_end_to_end
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/ats_scripted_test.sh $<TARGET_FILE:rheo>
+                   ${PROJECT_SOURCE_DIR}/scenes/ats_scripted.toml ${CMAKE_CURRENT_BINARY_DIR}/ats_scripted_run)
+  set_tests_properties(tasks.ats_scripted_end_to_end PROPERTIES LABELS validation SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
