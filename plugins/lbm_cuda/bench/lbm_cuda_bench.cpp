@@ -1,0 +1,150 @@
+// lbm_cuda_bench: the issue-4 benchmark table in one process (the same measurement as
+// `rheo bench fluid`: warm-up, time N steps to a synchronize, bench_info()), plus launch-shape
+// variants for tuning. One JSON object per case on stdout, a table on stderr.
+//
+//   lbm_cuda_bench [--steps N] [--quick] [--blocks 128,256] [--case NAME]...
+#include "device_info.hpp"
+#include "lbm_cuda.hpp"
+
+#include <rheo_lbm/params.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace {
+
+using rheo::Value;
+using Overrides = std::vector<std::pair<std::string, Value>>;
+
+struct Case {
+  std::string name;
+  std::vector<std::int64_t> cells;
+  Overrides overrides;  // on top of the shared schema's defaults (regularized + Smagorinsky)
+  bool force = false;   // hand out and fill the force field (the coupled configuration)
+  bool fields = false;  // a consumer of velocity(): every step writes density and velocity
+};
+
+class StderrLogger : public rheo::Logger {
+ public:
+  void info(const std::string& m) override { std::fprintf(stderr, "  %s\n", m.c_str()); }
+  void warn(const std::string& m) override { std::fprintf(stderr, "  warning: %s\n", m.c_str()); }
+};
+
+std::vector<Case> all_cases() {
+  const std::vector<std::int64_t> big{256, 256, 256}, paper{200, 200, 50};
+  const Overrides fp16{{"precision", std::string("fp16")}};
+  const Overrides q27{{"velocity_set", std::string("D3Q27")}};
+  // BGK at a viscosity it is stable at, for comparison with FluidX3D's SRT figures.
+  const Overrides bgk{{"collision", std::string("bgk")}, {"les", std::string("none")}, {"viscosity", 1e-3}};
+  return {
+      {"d3q19_fp32_les_256", big, {}, false, false},
+      {"d3q19_fp32_les_force_256", big, {}, true, false},
+      {"d3q19_fp16_les_256", big, fp16, false, false},
+      {"d3q27_fp32_les_256", big, q27, false, false},
+      {"d3q19_fp32_bgk_256", big, bgk, false, false},
+      {"d3q19_fp32_les_paper", paper, {}, false, false},
+      {"d3q19_fp32_les_force_paper", paper, {}, true, false},
+      {"d3q19_fp32_les_force_fields_paper", paper, {}, true, true},
+      {"d3q19_fp16_les_paper", paper, fp16, false, false},
+      {"d3q19_fp16_les_force_fields_paper", paper, fp16, true, true},
+      {"d3q27_fp32_les_paper", paper, q27, false, false},
+      {"d3q19_fp32_les_force_fields_256", big, {}, true, true},
+      {"d3q27_fp16_les_256", big, {{"velocity_set", std::string("D3Q27")}, {"precision", std::string("fp16")}}, false, false},
+  };
+}
+
+double run_case(const Case& c, int steps, unsigned block, double& copy_gbps, double& bytes_per_cell, StderrLogger& log) {
+  Overrides o = c.overrides;
+  o.push_back({"cells", c.cells});
+  o.push_back({"max_speed", 0.6});
+  const rheo::Config config = rheo::lbm::make_lbm_config(o);
+  rheo::Context ctx;
+  ctx.log = &log;
+  ctx.quiet = true;
+  rheo::lbm_cuda::LbmCuda fluid(config, ctx);
+  fluid.set_block_size(block);
+  rheo::Flow flow;
+  flow.speed = 0.3;  // the paper's training range; lattice 0.06 at dx 0.02, dt 0.004
+  flow.direction = 0.4;
+  fluid.set_flow(flow);
+  fluid.reset(1);
+  const std::size_t n = fluid.grid().cells();
+  if (c.force) {
+    // Random small force density everywhere: the kernel reads it at every cell anyway.
+    std::vector<float> F(3 * n);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> d(-1e-5f, 1e-5f);
+    for (float& v : F) v = d(rng);
+    const rheo::FieldView view = fluid.force();
+    RHEO_CUDA_CHECK(cudaMemcpy(view.data, F.data(), F.size() * sizeof(float), cudaMemcpyHostToDevice));
+  }
+  if (c.fields) (void)fluid.velocity();
+  const int warmup = 20;
+  for (int s = 0; s < warmup; ++s) fluid.step();
+  fluid.synchronize();
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int s = 0; s < steps; ++s) fluid.step();
+  fluid.synchronize();
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fluid.check_health();
+  const rheo::BenchInfo info = fluid.bench_info();
+  copy_gbps = info.copy_gbps;
+  bytes_per_cell = info.bytes_per_cell;
+  return double(n) * steps / seconds / 1e6;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int steps = 500;
+  std::vector<unsigned> blocks{256};
+  std::vector<std::string> only;
+  for (int k = 1; k < argc; ++k) {
+    const std::string a = argv[k];
+    if (a == "--steps" && k + 1 < argc) steps = std::atoi(argv[++k]);
+    else if (a == "--case" && k + 1 < argc) only.push_back(argv[++k]);
+    else if (a == "--blocks" && k + 1 < argc) {
+      blocks.clear();
+      std::string s = argv[++k];
+      for (std::size_t p = 0; p < s.size();) {
+        const std::size_t q = s.find(',', p);
+        blocks.push_back(unsigned(std::stoul(s.substr(p, q - p))));
+        p = q == std::string::npos ? s.size() : q + 1;
+      }
+    } else {
+      std::fprintf(stderr, "usage: lbm_cuda_bench [--steps N] [--blocks B1,B2] [--case NAME]...\n");
+      return a == "--help" ? 0 : 1;
+    }
+  }
+  StderrLogger log;
+  try {
+    const rheo::lbm_cuda::DeviceSummary dev = rheo::lbm_cuda::device_summary();
+    std::fprintf(stderr, "device %s, %d SMs, L2 %d MB\n", dev.name.c_str(), dev.multiprocessors, dev.l2_bytes >> 20);
+    std::fprintf(stderr, "%-36s %5s %10s %8s %9s %8s\n", "case", "block", "MLUPS", "B/cell", "copy GB/s", "fraction");
+    for (const Case& c : all_cases()) {
+      if (!only.empty() && std::find(only.begin(), only.end(), c.name) == only.end()) continue;
+      for (unsigned block : blocks) {
+        double copy = 0, bytes = 0;
+        const double mlups = run_case(c, steps, block, copy, bytes, log);
+        const double fraction = mlups * 1e6 * bytes / (copy * 1e9);
+        std::fprintf(stderr, "%-36s %5u %10.0f %8.0f %9.0f %8.3f\n", c.name.c_str(), block, mlups, bytes, copy, fraction);
+        std::printf("{\"case\":\"%s\",\"plugin\":\"lbm_cuda\",\"device\":\"%s\",\"cells\":[%lld,%lld,%lld],\"steps\":%d,"
+                    "\"block\":%u,\"mlups\":%.1f,\"bytes_per_cell\":%.1f,\"copy_gbps\":%.1f,\"roofline_fraction\":%.4f}\n",
+                    c.name.c_str(), dev.name.c_str(), static_cast<long long>(c.cells[0]),
+                    static_cast<long long>(c.cells[1]), static_cast<long long>(c.cells[2]), steps, block, mlups,
+                    bytes, copy, fraction);
+        std::fflush(stdout);
+      }
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,6 @@
+// Kernels for D3Q27 with fp32 population storage.
+#include "kernels_impl.cuh"
+
+namespace rheo::lbm_cuda {
+RHEO_LBM_CUDA_INSTANTIATE(lbm::D3Q27, float)
+}  // namespace rheo::lbm_cuda

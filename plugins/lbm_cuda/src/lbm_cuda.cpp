@@ -1,0 +1,268 @@
+#include "lbm_cuda.hpp"
+
+#include "device_info.hpp"
+
+#include <rheo_lbm/vti.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <type_traits>
+#include <vector>
+
+namespace rheo::lbm_cuda {
+
+namespace {
+
+std::string gib(double bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f GiB", bytes / double(1ull << 30));
+  return buf;
+}
+
+std::string fmt(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// Calls fn(VS{}, S* populations) for the configured velocity set and storage.
+template <class Fn>
+void dispatch(const lbm::LbmParams& p, float* f32, __half* f16, Fn&& fn) {
+  const bool q27 = p.velocity_set == lbm::VelocitySetKind::D3Q27;
+  if (p.precision == lbm::Precision::FP16) {
+    if (q27) fn(lbm::D3Q27{}, f16);
+    else fn(lbm::D3Q19{}, f16);
+  } else {
+    if (q27) fn(lbm::D3Q27{}, f32);
+    else fn(lbm::D3Q19{}, f32);
+  }
+}
+
+}  // namespace
+
+LbmCuda::LbmCuda(const Config& config, const Context& context) : log_(context.log) {
+  const std::string why = gpu_unavailable_reason();
+  if (!why.empty())
+    config.fail("plugin", "lbm_cuda needs a CUDA GPU, but " + why +
+                              ". Use plugin = \"lbm_cpu\" instead: the same keys and physics on the CPU");
+  params_ = lbm::parse_lbm_params(config);
+  grid_ = lbm::make_grid(params_);
+  collision_ = lbm::collision_params(params_);
+
+  const std::size_t cells = params_.cell_count();
+  if (cells >= (std::size_t(1) << 32))
+    config.fail("cells", "gives " + std::to_string(cells) + " cells; lbm_cuda indexes cells with 32 bits (at most 4294967295)");
+  const std::size_t storage = params_.precision == lbm::Precision::FP16 ? 2 : 4;
+  const double needed = double(cells) * (double(params_.q()) * double(storage) + 7.0 * 4.0);
+  const DeviceSummary device = device_summary();
+  device_name_ = device.name;
+  std::size_t free_bytes = 0, total_bytes = 0;
+  RHEO_CUDA_CHECK(cudaMemGetInfo(&free_bytes, &total_bytes));
+  if (needed > double(free_bytes))
+    config.fail("cells", "needs " + gib(needed) + " of GPU memory (populations, force, fields); '" +
+                             device_name_ + "' has " + gib(double(free_bytes)) + " free");
+
+  RHEO_CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
+  if (params_.precision == lbm::Precision::FP16) f16_.resize(cells * std::size_t(params_.q()));
+  else f32_.resize(cells * std::size_t(params_.q()));
+  force_.resize(3 * cells);
+  density_.resize(cells);
+  velocity_.resize(3 * cells);
+  health_.resize(1);
+
+  set_flow(Flow{});
+  reset(0);
+  if (log_) log_->info(summary());
+}
+
+LbmCuda::~LbmCuda() {
+  if (stream_) {
+    cudaStreamSynchronize(stream_);  // errors here mean a dead context; nothing left to report them to
+    cudaStreamDestroy(stream_);
+  }
+}
+
+template <class S>
+StepArgs<S> LbmCuda::args(S* f) const {
+  StepArgs<S> a;
+  a.f = f;
+  a.force = force_.data();
+  a.density = density_.data();
+  a.velocity = velocity_.data();
+  a.cells = unsigned(params_.cell_count());
+  a.all_fields = fields_every_step_;
+  a.box = box_;
+  a.collision = collision_;
+  for (int i = 0; i < 27; ++i) a.inlet[i] = inlet_[i];
+  return a;
+}
+
+void LbmCuda::set_flow(const Flow& flow) {
+  lbm::check_flow(params_, flow);
+  flow_ = flow;
+  box_ = lbm::resolve_boundary(params_, flow);
+  const std::array<float, 3> u = lbm::inflow_lattice_velocity(params_, flow);
+  for (int a = 0; a < 3; ++a) inflow_[a] = u[a];
+  upload_inflow();
+}
+
+void LbmCuda::upload_inflow() {
+  // The inlet populations: the shifted equilibrium at rho = 1 and the inflow velocity.
+  for (float& v : inlet_) v = 0.0f;
+  if (params_.velocity_set == lbm::VelocitySetKind::D3Q27)
+    lbm::equilibrium<lbm::D3Q27, float>(0.0f, inflow_[0], inflow_[1], inflow_[2], inlet_);
+  else
+    lbm::equilibrium<lbm::D3Q19, float>(0.0f, inflow_[0], inflow_[1], inflow_[2], inlet_);
+}
+
+void LbmCuda::reset(std::uint64_t /*seed: the fluid has no randomness*/) {
+  steps_ = 0;
+  RHEO_CUDA_CHECK(cudaMemsetAsync(force_.data(), 0, force_.bytes(), stream_));
+  dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
+    using VS = decltype(vs);
+    using S = std::remove_pointer_t<decltype(f)>;
+    launch_init<VS, S>(args(f), inlet_, 1.0f, inflow_, stream_);
+  });
+  fields_current_ = true;
+}
+
+bool LbmCuda::set_equilibrium(const float* density, const float* velocity) {
+  if (!velocity) throw Error("lbm_cuda: set_equilibrium needs a velocity field");
+  const std::size_t cells = params_.cell_count();
+  RHEO_CUDA_CHECK(cudaMemcpyAsync(velocity_.data(), velocity, velocity_.bytes(), cudaMemcpyHostToDevice, stream_));
+  if (density) {
+    RHEO_CUDA_CHECK(cudaMemcpyAsync(density_.data(), density, density_.bytes(), cudaMemcpyHostToDevice, stream_));
+  } else {
+    const std::vector<float> ones(cells, 1.0f);
+    RHEO_CUDA_CHECK(cudaMemcpyAsync(density_.data(), ones.data(), density_.bytes(), cudaMemcpyHostToDevice, stream_));
+    RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_));  // `ones` dies here
+  }
+  steps_ = 0;
+  RHEO_CUDA_CHECK(cudaMemsetAsync(force_.data(), 0, force_.bytes(), stream_));
+  dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
+    using VS = decltype(vs);
+    using S = std::remove_pointer_t<decltype(f)>;
+    launch_equilibrium<VS, S>(args(f), stream_);
+  });
+  // The caller's arrays may be pageable and die after return: finish the copies first.
+  RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_));
+  fields_current_ = true;
+  return true;
+}
+
+void LbmCuda::step() {
+  StepVariant v;
+  v.collision = params_.collision;
+  v.les = params_.les;
+  v.force = force_used_;
+  v.pull = steps_ % 2 == 0;
+  dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
+    using VS = decltype(vs);
+    using S = std::remove_pointer_t<decltype(f)>;
+    launch_step<VS, S>(args(f), v, shape_, stream_);
+  });
+  ++steps_;
+  fields_current_ = fields_every_step_;
+}
+
+void LbmCuda::ensure_fields() {
+  if (fields_current_) return;
+  const bool layout_o = steps_ % 2 == 0;
+  dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
+    using VS = decltype(vs);
+    using S = std::remove_pointer_t<decltype(f)>;
+    launch_fields<VS, S>(args(f), layout_o, force_used_, stream_);
+  });
+  fields_current_ = true;
+}
+
+FieldView LbmCuda::velocity() {
+  fields_every_step_ = true;
+  ensure_fields();
+  return FieldView{velocity_.data(), MemorySpace::Device, 3, params_.cell_count()};
+}
+
+FieldView LbmCuda::density() {
+  fields_every_step_ = true;
+  ensure_fields();
+  return FieldView{density_.data(), MemorySpace::Device, 1, params_.cell_count()};
+}
+
+FieldView LbmCuda::force() {
+  force_used_ = true;
+  return FieldView{force_.data(), MemorySpace::Device, 3, params_.cell_count()};
+}
+
+void LbmCuda::clear_force() {
+  RHEO_CUDA_CHECK(cudaMemsetAsync(force_.data(), 0, force_.bytes(), stream_));
+}
+
+void LbmCuda::check_health() {
+  ensure_fields();
+  RHEO_CUDA_CHECK(cudaMemsetAsync(health_.data(), 0, sizeof(unsigned long long), stream_));
+  launch_health(density_.data(), velocity_.data(), unsigned(params_.cell_count()), health_.data(), stream_);
+  unsigned long long key = 0;
+  RHEO_CUDA_CHECK(cudaMemcpyAsync(&key, health_.data(), sizeof key, cudaMemcpyDeviceToHost, stream_));
+  RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_));
+  const auto bits = static_cast<std::uint32_t>(key >> 32);
+  const auto cell = static_cast<std::uint32_t>(key & 0xffffffffu);
+  float speed2 = 0;
+  static_assert(sizeof speed2 == sizeof bits);
+  std::memcpy(&speed2, &bits, sizeof speed2);
+  const double speed = std::sqrt(double(speed2));
+  if (std::isfinite(speed) && speed <= params_.watchdog_speed) return;
+  const int x = int(cell % unsigned(grid_.nx));
+  const int y = int((cell / unsigned(grid_.nx)) % unsigned(grid_.ny));
+  const int z = int(cell / (unsigned(grid_.nx) * unsigned(grid_.ny)));
+  const std::string where = "cell (" + std::to_string(x) + ", " + std::to_string(y) + ", " +
+                            std::to_string(z) + ")";
+  if (!std::isfinite(speed))
+    throw DivergenceError("lbm_cuda: diverged at step " + std::to_string(steps_) +
+                          ": non-finite velocity or density at " + where);
+  throw DivergenceError("lbm_cuda: diverged at step " + std::to_string(steps_) + ": |u| = " +
+                        fmt(speed) + " (lattice units, " + fmt(speed * grid_.velocity_scale()) +
+                        " m/s) at " + where + " exceeds watchdog_speed " + fmt(params_.watchdog_speed));
+}
+
+std::string LbmCuda::summary() const {
+  return lbm::summary_line("lbm_cuda", params_, flow_) + "; device " + device_name_;
+}
+
+void LbmCuda::write_fields(const std::filesystem::path& file) {
+  ensure_fields();
+  const std::size_t cells = params_.cell_count();
+  std::vector<float> velocity(3 * cells), density(cells);
+  RHEO_CUDA_CHECK(cudaMemcpyAsync(velocity.data(), velocity_.data(), velocity_.bytes(),
+                                  cudaMemcpyDeviceToHost, stream_));
+  RHEO_CUDA_CHECK(cudaMemcpyAsync(density.data(), density_.data(), density_.bytes(),
+                                  cudaMemcpyDeviceToHost, stream_));
+  RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_));
+  lbm::write_vti(file, lbm::fluid_image(grid_, velocity.data(), density.data()));
+}
+
+void LbmCuda::synchronize() { RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_)); }
+
+void LbmCuda::set_block_size(unsigned threads) {
+  if (threads < 32 || threads > 256 || threads % 32 != 0)
+    throw Error("lbm_cuda: block size " + std::to_string(threads) + " must be a multiple of 32 in [32, 256]");
+  shape_.block = threads;
+}
+
+double LbmCuda::bytes_per_cell() const {
+  const double storage = params_.precision == lbm::Precision::FP16 ? 2.0 : 4.0;
+  double bytes = 2.0 * double(params_.q()) * storage;  // every population read once, written once
+  if (force_used_) bytes += 12.0;
+  if (fields_every_step_) bytes += 16.0;
+  return bytes;
+}
+
+BenchInfo LbmCuda::bench_info() {
+  BenchInfo info;
+  info.bytes_per_cell = bytes_per_cell();
+  const std::size_t population_bytes = f32_.bytes() + f16_.bytes();
+  info.copy_gbps = measure_copy_gbps(stream_, population_bytes);
+  return info;
+}
+
+}  // namespace rheo::lbm_cuda

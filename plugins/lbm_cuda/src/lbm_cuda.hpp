@@ -1,0 +1,84 @@
+// lbm_cuda: the lattice-Boltzmann fluid on a CUDA GPU. Same schema, parameters and lattice math
+// as lbm_cpu (rheo_lbm_common, rheo_lbm/lattice.hpp); populations stored once (AA pattern, see
+// aa_step.hpp), fields in device memory, one fused kernel per step.
+#pragma once
+
+#include "device_buffer.hpp"
+#include "kernels.hpp"
+
+#include <rheo/config.hpp>
+#include <rheo/context.hpp>
+#include <rheo/fluid.hpp>
+#include <rheo_lbm/params.hpp>
+
+#include <cuda_fp16.h>
+#include <cuda_runtime.h>
+
+#include <cstdint>
+#include <string>
+
+namespace rheo::lbm_cuda {
+
+class LbmCuda final : public FluidSolver {
+ public:
+  // Throws ConfigError (at the [fluid] section) when no usable GPU is present, suggesting
+  // plugin = "lbm_cpu", and for every setting rheo_lbm_common refuses.
+  LbmCuda(const Config& config, const Context& context);
+  ~LbmCuda() override;
+
+  const Grid& grid() const override { return grid_; }
+  void set_flow(const Flow& flow) override;
+  Flow flow() const override { return flow_; }
+  void reset(std::uint64_t seed) override;
+  void step() override;
+  std::int64_t steps_done() const override { return steps_; }
+  FieldView velocity() override;
+  FieldView density() override;
+  FieldView force() override;
+  void clear_force() override;
+  void check_health() override;
+  std::string summary() const override;
+  void write_fields(const std::filesystem::path& file) override;
+  bool set_equilibrium(const float* density, const float* velocity) override;
+  void synchronize() override;
+  void* stream() override { return stream_; }
+  BenchInfo bench_info() override;
+
+  const lbm::LbmParams& params() const { return params_; }
+  // Threads per block of the step kernel (a multiple of 32, at most 256); for tuning.
+  void set_block_size(unsigned threads);
+  // Bytes one step moves per cell with the current settings (populations, force, fields).
+  double bytes_per_cell() const;
+
+ private:
+  template <class S>
+  StepArgs<S> args(S* f) const;
+  void ensure_fields();
+  void upload_inflow();
+
+  lbm::LbmParams params_;
+  Grid grid_;
+  Flow flow_{};
+  lbm::BoxBoundary box_{};
+  lbm::CollisionParams collision_{};
+  float inlet_[27] = {};
+  float inflow_[3] = {0, 0, 0};
+  Logger* log_ = nullptr;
+  std::string device_name_;
+
+  cudaStream_t stream_ = nullptr;
+  DeviceBuffer<float> f32_;     // populations, FP32 storage
+  DeviceBuffer<__half> f16_;    // populations, FP16 storage
+  DeviceBuffer<float> force_;   // 3 * cells
+  DeviceBuffer<float> density_;   // cells
+  DeviceBuffer<float> velocity_;  // 3 * cells
+  DeviceBuffer<unsigned long long> health_;
+  LaunchShape shape_{};
+
+  std::int64_t steps_ = 0;
+  bool force_used_ = false;         // force() was handed out: steps read the force field from then on
+  bool fields_every_step_ = false;  // a consumer asked for velocity()/density(): steps write all fields
+  bool fields_current_ = false;     // the density/velocity buffers hold the current state
+};
+
+}  // namespace rheo::lbm_cuda

@@ -1,0 +1,169 @@
+// Two host-side models used by the lbm_cuda tests that need no GPU:
+//  * PullReference: the step as lattice.hpp defines it, written the plainest way (two buffers,
+//    pull, stream_source() per direction): the specification the AA kernels must reproduce.
+//  * AaHost: the GPU kernels' per-cell functions (aa_step.hpp) driven by a sequential host loop.
+//    The AA pattern is race-free, so the sequential sweep computes exactly what the GPU does.
+#pragma once
+
+#include "aa_step.hpp"
+
+#include <cstddef>
+#include <vector>
+
+namespace rheo::lbm_cuda::test {
+
+namespace lbm = ::rheo::lbm;
+
+struct LatticeSetup {
+  lbm::BoxBoundary box{};
+  lbm::CollisionParams collision{};
+  float inflow[3] = {0, 0, 0};
+  std::vector<float> force;  // 3 * cells (SoA), empty: no force
+  std::size_t cells() const { return std::size_t(box.n[0]) * std::size_t(box.n[1]) * std::size_t(box.n[2]); }
+  unsigned index(int x, int y, int z) const { return unsigned(x + box.n[0] * (y + box.n[1] * z)); }
+};
+
+template <class VS>
+std::vector<float> inflow_equilibrium(const LatticeSetup& s) {
+  std::vector<float> feq(VS::Q);
+  lbm::equilibrium<VS, float>(0.0f, s.inflow[0], s.inflow[1], s.inflow[2], feq.data());
+  return feq;
+}
+
+template <class VS, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE>
+class PullReference {
+ public:
+  explicit PullReference(const LatticeSetup& s) : s_(s), n_(s.cells()), a_(VS::Q * n_), b_(VS::Q * n_), u_(3 * n_), rho_(n_) {
+    const auto feq = inflow_equilibrium<VS>(s_);
+    for (int i = 0; i < VS::Q; ++i)
+      for (std::size_t c = 0; c < n_; ++c) a_[std::size_t(i) * n_ + c] = feq[std::size_t(i)];
+  }
+
+  void step() {
+    const auto inlet = inflow_equilibrium<VS>(s_);
+    const int nx = s_.box.n[0], ny = s_.box.n[1], nz = s_.box.n[2];
+    for (int z = 0; z < nz; ++z)
+      for (int y = 0; y < ny; ++y)
+        for (int x = 0; x < nx; ++x) {
+          const std::size_t c = s_.index(x, y, z);
+          float f[VS::Q];
+          for (int i = 0; i < VS::Q; ++i) {
+            int sx, sy, sz;
+            switch (lbm::stream_source(s_.box, x, y, z, VS::c(i, 0), VS::c(i, 1), VS::c(i, 2), sx, sy, sz)) {
+              case lbm::Source::Cell: f[i] = a_[std::size_t(i) * n_ + s_.index(sx, sy, sz)]; break;
+              case lbm::Source::Wall: f[i] = a_[std::size_t(lbm::opposite(i)) * n_ + c]; break;
+              case lbm::Source::Inlet: f[i] = inlet[std::size_t(i)]; break;
+              case lbm::Source::Outflow: f[i] = a_[std::size_t(i) * n_ + c]; break;
+            }
+          }
+          float fx = 0, fy = 0, fz = 0;
+          if (FORCE) {
+            fx = s_.force[c];
+            fy = s_.force[n_ + c];
+            fz = s_.force[2 * n_ + c];
+          }
+          const auto st = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, s_.collision);
+          for (int i = 0; i < VS::Q; ++i) b_[std::size_t(i) * n_ + c] = f[i];
+          u_[c] = st.ux;
+          u_[n_ + c] = st.uy;
+          u_[2 * n_ + c] = st.uz;
+          rho_[c] = st.drho + 1.0f;
+        }
+    a_.swap(b_);
+  }
+
+  float post_collision(int i, std::size_t cell) const { return a_[std::size_t(i) * n_ + cell]; }
+  const std::vector<float>& velocity() const { return u_; }
+  const std::vector<float>& density() const { return rho_; }
+  LatticeSetup& setup() { return s_; }
+
+ private:
+  LatticeSetup s_;
+  std::size_t n_;
+  std::vector<float> a_, b_, u_, rho_;
+};
+
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE>
+class AaHost {
+ public:
+  explicit AaHost(const LatticeSetup& s) : s_(s), n_(s.cells()), f_(VS::Q * n_), u_(3 * n_), rho_(n_) {
+    const auto feq = inflow_equilibrium<VS>(s_);
+    const StepArgs<S> a = args();
+    for (unsigned c = 0; c < n_; ++c) init_cell<VS, S>(a, c, feq.data());
+  }
+
+  void step() {
+    const StepArgs<S> a = args();
+    for (unsigned c = 0; c < n_; ++c) {
+      if (steps_ % 2 == 0) update_cell<VS, S, M, LES, FORCE, true>(a, c);
+      else update_cell<VS, S, M, LES, FORCE, false>(a, c);
+    }
+    ++steps_;
+  }
+
+  // Fields as the plugin exposes them after a step: boundary cells from the step itself,
+  // interior cells reconstructed from the post-collision populations.
+  void complete_fields() {
+    const int nx = s_.box.n[0], ny = s_.box.n[1], nz = s_.box.n[2];
+    for (int z = 0; z < nz; ++z)
+      for (int y = 0; y < ny; ++y)
+        for (int x = 0; x < nx; ++x) {
+          const unsigned c = s_.index(x, y, z);
+          CellSources<VS> src;
+          find_sources<VS>(s_.box, x, y, z, src);
+          if (!interior(src)) continue;
+          float fstar[VS::Q];
+          load_post_collision<VS, S>(f_.data(), n_, c, src, steps_ % 2 == 0, fstar);
+          float fx = 0, fy = 0, fz = 0;
+          if (FORCE) {
+            fx = s_.force[c];
+            fy = s_.force[n_ + c];
+            fz = s_.force[2 * n_ + c];
+          }
+          moments_after_step<VS>(fstar, fx, fy, fz, rho_[c], u_[c], u_[n_ + c], u_[2 * n_ + c]);
+        }
+  }
+
+  // f*_i of an interior cell (all directions kept), or false for a boundary cell.
+  bool post_collision(int x, int y, int z, float out[VS::Q]) const {
+    CellSources<VS> src;
+    find_sources<VS>(s_.box, x, y, z, src);
+    if (!interior(src)) return false;
+    load_post_collision<VS, S>(f_.data(), n_, s_.index(x, y, z), src, steps_ % 2 == 0, out);
+    return true;
+  }
+
+  const std::vector<float>& velocity() const { return u_; }
+  const std::vector<float>& density() const { return rho_; }
+  LatticeSetup& setup() { return s_; }
+
+ private:
+  static bool interior(const CellSources<VS>& src) {
+    for (int i = 0; i < VS::Q; ++i)
+      if (src.kind[i] != lbm::Source::Cell) return false;
+    return true;
+  }
+
+  StepArgs<S> args() {
+    StepArgs<S> a;
+    a.f = f_.data();
+    a.force = s_.force.empty() ? nullptr : s_.force.data();
+    a.density = rho_.data();
+    a.velocity = u_.data();
+    a.cells = unsigned(n_);
+    a.all_fields = false;
+    a.box = s_.box;
+    a.collision = s_.collision;
+    const auto inlet = inflow_equilibrium<VS>(s_);
+    for (int i = 0; i < VS::Q; ++i) a.inlet[i] = inlet[std::size_t(i)];
+    return a;
+  }
+
+  LatticeSetup s_;
+  std::size_t n_;
+  std::vector<S> f_;
+  std::vector<float> u_, rho_;
+  long steps_ = 0;
+};
+
+}  // namespace rheo::lbm_cuda::test

@@ -1,0 +1,163 @@
+// The GPU kernels' per-cell code (AA pattern, aa_step.hpp), run by a host loop, against the
+// plain two-buffer pull step of lattice.hpp: every face rule, edges and corners, both velocity
+// sets, every collision model, with and without a force field. Needs no GPU (label unit).
+#include "host_models.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <string>
+
+namespace rheo::lbm_cuda::test {
+namespace {
+
+using lbm::CollisionModel;
+using lbm::FaceKind;
+using lbm::LesModel;
+
+struct BoxCase {
+  const char* name;
+  int n[3];
+  FaceKind face[6];
+  float inflow[3];
+};
+
+// Small boxes that put every rule on faces, edges and corners, including a 1-cell periodic axis.
+const BoxCase kBoxes[] = {
+    {"oblique_inflow", {9, 7, 5},
+     {FaceKind::Inlet, FaceKind::Outflow, FaceKind::Inlet, FaceKind::Outflow, FaceKind::Outflow, FaceKind::Outflow},
+     {0.04f, 0.03f, 0.0f}},
+    {"channel_walls_periodic", {6, 8, 4},
+     {FaceKind::Periodic, FaceKind::Periodic, FaceKind::Wall, FaceKind::Wall, FaceKind::Periodic, FaceKind::Periodic},
+     {0.02f, 0.0f, 0.0f}},
+    {"closed_box", {6, 5, 7},
+     {FaceKind::Wall, FaceKind::Wall, FaceKind::Wall, FaceKind::Wall, FaceKind::Wall, FaceKind::Wall},
+     {0.0f, 0.0f, 0.0f}},
+    {"periodic_2d_one_cell_z", {8, 6, 1},
+     {FaceKind::Periodic, FaceKind::Periodic, FaceKind::Periodic, FaceKind::Periodic, FaceKind::Periodic, FaceKind::Periodic},
+     {0.05f, -0.02f, 0.0f}},
+    {"inlet_outflow_walls_periodic", {7, 4, 6},
+     {FaceKind::Inlet, FaceKind::Outflow, FaceKind::Periodic, FaceKind::Periodic, FaceKind::Wall, FaceKind::Wall},
+     {-0.05f, 0.0f, 0.0f}},
+};
+
+LatticeSetup make_setup(const BoxCase& b, float tau, float smagorinsky_c, bool force, std::uint32_t seed) {
+  LatticeSetup s;
+  for (int a = 0; a < 3; ++a) s.box.n[a] = b.n[a];
+  for (int f = 0; f < 6; ++f) s.box.face[f] = b.face[f];
+  for (int a = 0; a < 3; ++a) s.inflow[a] = b.inflow[a];
+  s.collision = lbm::make_collision_params(tau, 3.0f / 16.0f, smagorinsky_c);
+  if (force) {
+    // A random force density of the size the coupler spreads (1e-4 lattice units): it drives
+    // shear everywhere, so LES, walls and outflow all see non-equilibrium populations.
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> d(-1e-4f, 1e-4f);
+    s.force.resize(3 * s.cells());
+    for (float& v : s.force) v = d(rng);
+  }
+  return s;
+}
+
+struct Diff {
+  double velocity = 0;    // max |u_aa - u_ref| (lattice units)
+  double density = 0;     // max |rho_aa - rho_ref|
+  long interior_mismatch = 0;  // interior post-collision populations not bit-identical
+};
+
+template <class VS, class S, CollisionModel M, LesModel LES, bool FORCE>
+Diff run_pair(const LatticeSetup& s, int steps) {
+  PullReference<VS, M, LES, FORCE> ref(s);
+  AaHost<VS, S, M, LES, FORCE> aa(s);
+  Diff d;
+  for (int t = 0; t < steps; ++t) {
+    ref.step();
+    aa.step();
+    aa.complete_fields();
+    const std::size_t n = s.cells();
+    for (std::size_t c = 0; c < 3 * n; ++c)
+      d.velocity = std::fmax(d.velocity, std::fabs(double(aa.velocity()[c]) - double(ref.velocity()[c])));
+    for (std::size_t c = 0; c < n; ++c)
+      d.density = std::fmax(d.density, std::fabs(double(aa.density()[c]) - double(ref.density()[c])));
+    for (int z = 0; z < s.box.n[2]; ++z)
+      for (int y = 0; y < s.box.n[1]; ++y)
+        for (int x = 0; x < s.box.n[0]; ++x) {
+          float f[VS::Q];
+          if (!aa.post_collision(x, y, z, f)) continue;
+          for (int i = 0; i < VS::Q; ++i)
+            if (f[i] != ref.post_collision(i, s.index(x, y, z))) ++d.interior_mismatch;
+        }
+  }
+  return d;
+}
+
+// FP32: the AA layout must reproduce the pull step exactly: the same float operations on the
+// same values, so interior post-collision populations are bit-identical. Boundary-cell fields come
+// from the step itself (identical); interior fields are reconstructed from the post-collision
+// populations (u = (sum c f* - F/2) / rho), which differs from the pre-collision sum by rounding
+// only: a few ulp of |u| <= 0.06, far below 1e-6. A wrong rule or index shows up as >= 1e-4.
+constexpr double kFieldTolerance = 1e-6;
+
+template <class VS, CollisionModel M, LesModel LES, bool FORCE>
+void check_all_boxes(float tau, float smagorinsky_c) {
+  for (const BoxCase& b : kBoxes) {
+    SCOPED_TRACE(std::string(VS::name) + " " + b.name + (FORCE ? " force" : " no-force"));
+    const LatticeSetup s = make_setup(b, tau, smagorinsky_c, FORCE, 7u);
+    // 13 steps: both layouts, odd end state (layout N) ...
+    const Diff odd = run_pair<VS, float, M, LES, FORCE>(s, 13);
+    EXPECT_EQ(odd.interior_mismatch, 0);
+    EXPECT_LT(odd.velocity, kFieldTolerance);
+    EXPECT_LT(odd.density, kFieldTolerance);
+    // ... and an even one (layout O).
+    const Diff even = run_pair<VS, float, M, LES, FORCE>(s, 8);
+    EXPECT_EQ(even.interior_mismatch, 0);
+    EXPECT_LT(even.velocity, kFieldTolerance);
+  }
+}
+
+TEST(AaPattern, D3Q19BgkMatchesPullStep) {
+  check_all_boxes<lbm::D3Q19, CollisionModel::BGK, LesModel::None, false>(0.8f, 0.0f);
+  check_all_boxes<lbm::D3Q19, CollisionModel::BGK, LesModel::None, true>(0.8f, 0.0f);
+}
+
+TEST(AaPattern, D3Q19TrtMatchesPullStep) {
+  check_all_boxes<lbm::D3Q19, CollisionModel::TRT, LesModel::None, true>(0.6f, 0.0f);
+}
+
+TEST(AaPattern, D3Q19RegularizedLesMatchesPullStep) {
+  // The production model at the paper's tau (0.50003) with Smagorinsky.
+  check_all_boxes<lbm::D3Q19, CollisionModel::Regularized, LesModel::Smagorinsky, false>(0.50003f, 0.1f);
+  check_all_boxes<lbm::D3Q19, CollisionModel::Regularized, LesModel::Smagorinsky, true>(0.50003f, 0.1f);
+}
+
+TEST(AaPattern, D3Q27MatchesPullStep) {
+  check_all_boxes<lbm::D3Q27, CollisionModel::BGK, LesModel::None, true>(0.7f, 0.0f);
+  check_all_boxes<lbm::D3Q27, CollisionModel::Regularized, LesModel::Smagorinsky, true>(0.50003f, 0.1f);
+}
+
+TEST(AaPattern, Fp16StorageStaysCloseToFp32) {
+  // Half precision keeps 11 significant bits of each shifted population (|f - w| <~ 0.02 here:
+  // absolute rounding <= 0.02 * 2^-11 ~ 1e-5 per value and step). Over 40 steps of the oblique
+  // inflow the velocity error must stay a small fraction of the inflow speed (0.05): 2% bounds
+  // 40 steps of such rounding summed over 19 populations; a wrong scale or layout gives O(1).
+  const LatticeSetup s = make_setup(kBoxes[0], 0.50003f, 0.1f, true, 11u);
+  const Diff d = run_pair<lbm::D3Q19, __half, CollisionModel::Regularized, LesModel::Smagorinsky, true>(s, 40);
+  const double inflow = std::hypot(double(s.inflow[0]), double(s.inflow[1]));
+  std::printf("fp16 storage, 40 steps oblique inflow: max |du| = %.3g lattice (%.3g of the inflow)\n",
+              d.velocity, d.velocity / inflow);
+  EXPECT_LT(d.velocity / inflow, 0.02);
+  EXPECT_GT(d.velocity, 0.0);  // half precision cannot be exact: a zero means fp32 ran instead
+}
+
+TEST(AaPattern, StorageRoundTrip) {
+  // The FP16 scale 2^15 is exact, so representable values come back unchanged.
+  __half h;
+  for (float v : {0.0f, 1.0f / 1024.0f, -0.25f, 1.5f, 3.0517578125e-05f}) {
+    Storage<__half>::store(&h, v);
+    EXPECT_EQ(Storage<__half>::load(&h), v);
+  }
+}
+
+}  // namespace
+}  // namespace rheo::lbm_cuda::test
