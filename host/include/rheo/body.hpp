@@ -89,6 +89,10 @@ class RHEO_EXPORT Body : public Plugin {
 
   // VTK XML PolyData (.vtp) of the markers (and the surface where there is one).
   virtual void write_surface(const std::filesystem::path& file) const = 0;
+
+  // False when the body ignores apply_wrenches() (fixed or prescribed motion): a coupler may then
+  // force its markers at full strength, since no body dynamics feed back into the fluid.
+  virtual bool dynamic() const { return true; }
 };
 
 }  // namespace rheo
