@@ -14,6 +14,7 @@ target_compile_options(rheo_lbm_common PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${RHEO_
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/cpu/CMakeLists.txt)
   add_subdirectory(src/cpu)
 endif()
+add_subdirectory(validation)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/CMakeLists.txt)
   add_subdirectory(tests)
 endif()

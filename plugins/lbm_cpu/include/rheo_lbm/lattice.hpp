@@ -99,7 +99,7 @@ enum class LesModel : int { None = 0, Smagorinsky = 1 };
 enum class FaceKind : int {
   Periodic = 0,  // wraps to the opposite face (both faces of an axis must be periodic)
   Inlet = 1,     // incoming populations = equilibrium at (rho = 1, inflow velocity)
-  Outflow = 2,   // zero gradient: incoming population = the cell's own post-collision value
+  Outflow = 2,   // zero-gradient velocity, ambient pressure: ghost at equilibrium (rho = 1, the cell's own u)
   Wall = 3       // no-slip half-way bounce-back: wall half a cell outside the last node
 };
 
@@ -114,7 +114,8 @@ enum class Source : int {
   Cell = 0,     // stored post-collision population i of cell (sx, sy, sz) (wrapped if periodic)
   Wall = 1,     // own stored post-collision population opposite(i)  (half-way bounce-back)
   Inlet = 2,    // the inflow equilibrium value of direction i (a constant per step)
-  Outflow = 3,  // own stored post-collision population i (zero-gradient copy of the boundary cell)
+  Outflow = 3,  // outflow_ghost(): equilibrium at rho = 1 and the velocity of the cell's own
+                // stored post-collision populations
 };
 
 // When the source lies outside across several faces (edges, corners) the strongest rule wins:
@@ -204,6 +205,32 @@ RHEO_HD RHEO_LBM_INLINE void velocity_from_moments(const T& drho, const T& jx, c
   uz = (jz + T(0.5f) * fz) * inv_rho;
 }
 
+// The incoming population i of cell (x, y, z) whose source lies beyond an outflow face: the
+// ghost cell outside is at equilibrium with the reference density (rho = 1: ambient pressure)
+// and the velocity u* = sum c f* / rho* of the cell's OWN stored post-collision populations
+// `own` (shifted): zero gradient of velocity, fixed pressure. Two measured reasons for this
+// form (lbm_cpu README): copying f*_i itself feeds its non-equilibrium part back every step and
+// diverges at tau -> 1/2; a floating density lets a disturbed domain settle to another uniform
+// state (rho, u) instead of the inflow. A velocity component pointing INTO the box through the
+// face is set to 0: a zero-gradient face that lets fluid back in at its own speed feeds eddies
+// through it without bound (the "backflow" instability). Local, so in-place streaming needs no
+// extra synchronisation.
+template <class VS, class T>
+RHEO_HD RHEO_LBM_INLINE T outflow_ghost(const BoxBoundary& b, int x, int y, int z, int i, const T own[VS::Q]) {
+  T drho, jx, jy, jz;
+  moments<VS>(own, drho, jx, jy, jz);
+  const T inv_rho = T(1.0f) / (drho + T(1.0f));
+  T u[3] = {jx * inv_rho, jy * inv_rho, jz * inv_rho};
+  const int p[3] = {x, y, z};
+  for (int a = 0; a < 3; ++a) {
+    const int s = p[a] - VS::c(i, a);
+    if (s < 0 && b.face[2 * a] == FaceKind::Outflow) u[a] = u[a] > T(0.0f) ? T(0.0f) : u[a];
+    if (s >= b.n[a] && b.face[2 * a + 1] == FaceKind::Outflow) u[a] = u[a] < T(0.0f) ? T(0.0f) : u[a];
+  }
+  const T cu = c_dot<VS>(i, u[0], u[1], u[2]);
+  return T(VS::w(i)) * (T(3.0f) * cu + T(4.5f) * cu * cu - T(1.5f) * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]));
+}
+
 // ---------------------------------------------------------------------------------------------
 // Collision.
 
@@ -212,6 +239,10 @@ struct CollisionParams {
   float tau = 1.0f;             // molecular relaxation time: nu = (tau - 1/2) / 3
   float trt_magic = 0.1875f;    // TRT Lambda = (tau+ - 1/2)(tau- - 1/2); 3/16 puts bounce-back walls exactly half-way
   float smagorinsky_c2 = 0.0f;  // C_s^2 (filter width = 1 cell); 0 turns LES off
+  // Absorbing layer at the open (inlet, outflow) faces: tau rises by up to sponge_tau over the
+  // last sponge_cells cells (sponge_tau_increment()). 0 cells: off.
+  int sponge_cells = 0;
+  float sponge_tau = 0.0f;
 };
 
 RHEO_HD inline CollisionParams make_collision_params(float tau, float trt_magic, float smagorinsky_c) {
@@ -251,16 +282,38 @@ RHEO_HD RHEO_LBM_INLINE void nonequilibrium_stress(const T f[VS::Q], const T feq
   pi[5] = yz + T(0.5f) * (uy * fz + uz * fy);
 }
 
+// Extra relaxation time of cell (x, y, z) in the absorbing layer: sponge_tau (1 - d / S)^2 at
+// distance d (cells, 0 on the face's own cells) from the nearest open face, S = sponge_cells.
+// At tau -> 1/2 the equilibrium inlet and the zero-gradient outflow reflect grid-scale noise
+// that nothing damps; the layer absorbs it (without it, uniform flow at the paper's 0.59 m/s
+// diverges within ~1500 steps; see the lbm_cpu README).
+RHEO_HD inline float sponge_tau_increment(const BoxBoundary& b, const CollisionParams& p, int x, int y, int z) {
+  if (p.sponge_cells <= 0) return 0.0f;
+  const int c[3] = {x, y, z};
+  int d = p.sponge_cells;
+  for (int a = 0; a < 3; ++a) {
+    const FaceKind lo = b.face[2 * a], hi = b.face[2 * a + 1];
+    if ((lo == FaceKind::Inlet || lo == FaceKind::Outflow) && c[a] < d) d = c[a];
+    if ((hi == FaceKind::Inlet || hi == FaceKind::Outflow) && b.n[a] - 1 - c[a] < d) d = b.n[a] - 1 - c[a];
+  }
+  if (d >= p.sponge_cells) return 0.0f;
+  const float r = 1.0f - float(d) / float(p.sponge_cells);
+  return p.sponge_tau * r * r;
+}
+
 // Smagorinsky: nu_t = (C_s dx)^2 |S|, |S| = sqrt(2 S:S), with S taken locally from Pi
 // (Hou et al. 1996). Solving tau_eff = tau0 + 3 nu_t for tau_eff gives
 //   tau_eff = (tau0 + sqrt(tau0^2 + 18 sqrt(2) C_s^2 |Pi| / rho)) / 2.
 template <class T>
-RHEO_HD RHEO_LBM_INLINE T smagorinsky_tau(const CollisionParams& p, const T pi[6], const T& rho) {
+RHEO_HD RHEO_LBM_INLINE T smagorinsky_tau(const CollisionParams& p, const T pi[6], const T& rho, const T& tau0) {
   const T pi_norm2 = pi[0] * pi[0] + pi[1] * pi[1] + pi[2] * pi[2] +
                      T(2.0f) * (pi[3] * pi[3] + pi[4] * pi[4] + pi[5] * pi[5]);
-  const T tau0 = T(p.tau);
   const T k = T(18.0f * 1.41421356f * p.smagorinsky_c2);
   return T(0.5f) * (tau0 + lattice_sqrt(tau0 * tau0 + k * lattice_sqrt(pi_norm2) / rho));
+}
+template <class T>
+RHEO_HD RHEO_LBM_INLINE T smagorinsky_tau(const CollisionParams& p, const T pi[6], const T& rho) {
+  return smagorinsky_tau(p, pi, rho, T(p.tau));
 }
 
 // What collide() reports about the cell (the state at this time level).
@@ -272,10 +325,12 @@ struct CellState {
 
 // One cell's collision with Guo forcing, in place on the shifted populations f (the gathered,
 // streamed values). M and LES are compile-time so each backend instantiates only what it runs.
-// With FORCE false the force arguments are ignored (and cost nothing).
+// With FORCE false the force arguments are ignored (and cost nothing). tau_extra: the cell's
+// sponge_tau_increment() (0 outside the absorbing layer), added to the molecular tau.
 template <class VS, CollisionModel M, LesModel LES, bool FORCE, class T>
 RHEO_HD RHEO_LBM_INLINE CellState<T> collide(T f[VS::Q], const T& fx_in, const T& fy_in,
-                                             const T& fz_in, const CollisionParams& p) {
+                                             const T& fz_in, const CollisionParams& p,
+                                             const T& tau_extra) {
   constexpr int Q = VS::Q;
   const T fx = FORCE ? fx_in : T(0.0f);
   const T fy = FORCE ? fy_in : T(0.0f);
@@ -294,8 +349,8 @@ RHEO_HD RHEO_LBM_INLINE CellState<T> collide(T f[VS::Q], const T& fx_in, const T
   if (M == CollisionModel::Regularized || LES == LesModel::Smagorinsky)
     nonequilibrium_stress<VS>(f, feq, ux, uy, uz, fx, fy, fz, pi);
 
-  T tau = T(p.tau);
-  if (LES == LesModel::Smagorinsky) tau = smagorinsky_tau(p, pi, rho);
+  T tau = T(p.tau) + tau_extra;
+  if (LES == LesModel::Smagorinsky) tau = smagorinsky_tau(p, pi, rho, tau);
   const T omega = T(1.0f) / tau;
 
   // Guo source, split into the part odd in c (3 c.F) and the even part (9 (c.u)(c.F) - 3 u.F).
@@ -382,6 +437,13 @@ RHEO_HD RHEO_LBM_INLINE CellState<T> collide(T f[VS::Q], const T& fx_in, const T
   s.uy = uy;
   s.uz = uz;
   return s;
+}
+
+// The same without an absorbing layer.
+template <class VS, CollisionModel M, LesModel LES, bool FORCE, class T>
+RHEO_HD RHEO_LBM_INLINE CellState<T> collide(T f[VS::Q], const T& fx_in, const T& fy_in,
+                                             const T& fz_in, const CollisionParams& p) {
+  return collide<VS, M, LES, FORCE, T>(f, fx_in, fy_in, fz_in, p, T(0.0f));
 }
 
 }  // namespace rheo::lbm

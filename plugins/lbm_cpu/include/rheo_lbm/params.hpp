@@ -10,6 +10,8 @@
 
 #include <array>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace rheo::lbm {
 
@@ -28,10 +30,12 @@ struct LbmParams {
   double viscosity = 1e-6;   // m^2/s, kinematic
   double density = 1000.0;   // kg/m^3
   VelocitySetKind velocity_set = VelocitySetKind::D3Q19;
-  CollisionModel collision = CollisionModel::Regularized;
+  CollisionModel collision = CollisionModel::BGK;
   LesModel les = LesModel::Smagorinsky;
   double smagorinsky_constant = 0.1;
   double trt_magic = 3.0 / 16.0;
+  int sponge_cells = 8;      // absorbing layer at open faces (cells); 0: off
+  double sponge_tau = 0.05;  // tau increase on the open faces themselves
   std::array<FaceSetting, 6> boundary{FaceSetting::Auto, FaceSetting::Auto, FaceSetting::Auto,
                                       FaceSetting::Auto, FaceSetting::Auto, FaceSetting::Auto};
   Precision precision = Precision::FP32;
@@ -52,6 +56,10 @@ inline constexpr double kMinTauWithoutLes = 0.505; // below, BGK/TRT/regularized
 
 // The schema both fluid plugins register.
 Schema lbm_schema();
+
+// A fluid section built in code (tests, benchmarks): the schema's defaults with `overrides`
+// applied. Throws rheo::Error for a key the schema does not declare.
+Config make_lbm_config(const std::vector<std::pair<std::string, Value>>& overrides = {});
 
 // Reads a validated section and refuses, via config.fail (FILE:LINE of the key), every
 // combination that cannot work or cannot be stable.

@@ -55,8 +55,8 @@ Schema lbm_schema() {
   s.real("viscosity", "m^2/s", 1e-6, "kinematic viscosity of the fluid (water: 1e-6)").range(1e-12, 100.0);
   s.real("density", "kg/m^3", 1000.0, "fluid density (lattice density 1)").range(1e-6, 1e6);
   s.string("velocity_set", "D3Q19", "lattice velocity set").choices({"D3Q19", "D3Q27"});
-  s.string("collision", "regularized",
-           "collision model: bgk / trt for validation, regularized for tau -> 1/2")
+  s.string("collision", "bgk",
+           "collision model (with les = smagorinsky at water viscosity); trt / regularized for validation")
       .choices({"bgk", "trt", "regularized"});
   s.string("les", "smagorinsky", "eddy-viscosity model; needed at water-like viscosity")
       .choices({"none", "smagorinsky"});
@@ -64,6 +64,11 @@ Schema lbm_schema() {
   s.real("trt_magic", "1", 3.0 / 16.0,
          "TRT magic parameter Lambda; 3/16 puts bounce-back walls exactly half-way")
       .range(1e-4, 10.0);
+  s.integer("sponge_cells", "cells", 8,
+            "absorbing layer at the inlet and outflow faces: tau rises over this many cells (0: off)")
+      .range(0, 64);
+  s.real("sponge_tau", "1", 0.05, "tau increase on the open faces (quadratic ramp over sponge_cells)")
+      .range(0.0, 2.0);
   for (const char* key : kFaceKeys)
     s.string(key, "auto",
              "face rule: auto = inlet where the flow enters, outflow elsewhere; inlet = equilibrium "
@@ -83,6 +88,17 @@ Schema lbm_schema() {
          "lattice speed above which the state counts as diverged (c_s = 0.577)")
       .range(0.01, 1.0);
   return s;
+}
+
+Config make_lbm_config(const std::vector<std::pair<std::string, Value>>& overrides) {
+  const Schema schema = lbm_schema();
+  Config c("fluid", SourceLocation{"<code>", 0, 0});
+  for (const auto& spec : schema.params()) c.set(spec.name, *spec.default_value, SourceLocation{"<default>", 0, 0});
+  for (const auto& [key, value] : overrides) {
+    if (!schema.find(key)) throw Error("make_lbm_config: the fluid schema has no key '" + key + "'");
+    c.set(key, value, SourceLocation{"<code>", 0, 0});
+  }
+  return c;
 }
 
 LbmParams parse_lbm_params(const Config& c) {
@@ -109,6 +125,8 @@ LbmParams parse_lbm_params(const Config& c) {
   p.les = les == "smagorinsky" ? LesModel::Smagorinsky : LesModel::None;
   p.smagorinsky_constant = c.get<double>("smagorinsky_constant");
   p.trt_magic = c.get<double>("trt_magic");
+  p.sponge_cells = c.get<int>("sponge_cells");
+  p.sponge_tau = c.get<double>("sponge_tau");
   for (int f = 0; f < 6; ++f) p.boundary[f] = parse_face(c.get<std::string>(kFaceKeys[f]));
   p.precision = c.get<std::string>("precision") == "fp16" ? Precision::FP16 : Precision::FP32;
   const auto centre = c.get<std::vector<double>>("domain_center");
@@ -136,7 +154,7 @@ LbmParams parse_lbm_params(const Config& c) {
     c.fail("les", "is none but tau = " + fmt(u.tau, 8) + " < " + fmt(kMinTauWithoutLes) +
                       " (viscosity " + fmt(p.viscosity) + " m^2/s at dx " + fmt(p.dx) + " m, dt " +
                       fmt(p.dt) + " s) cannot be stable without an eddy viscosity: set les = "
-                      "\"smagorinsky\" (with collision = \"regularized\") or raise the viscosity");
+                      "\"smagorinsky\" or raise the viscosity");
   if (u.max_speed_lattice > kMaxLatticeSpeed)
     c.fail("max_speed", "is " + fmt(u.max_speed_lattice) + " in lattice units (max_speed * dt / dx), above " +
                             fmt(kMaxLatticeSpeed) + " (Mach " + fmt(u.mach, 3) +
@@ -175,8 +193,11 @@ Grid make_grid(const LbmParams& p) {
 
 CollisionParams collision_params(const LbmParams& p) {
   const Units u = derive_units(p);
-  return make_collision_params(float(u.tau), float(p.trt_magic),
-                               p.les == LesModel::Smagorinsky ? float(p.smagorinsky_constant) : 0.0f);
+  CollisionParams c = make_collision_params(float(u.tau), float(p.trt_magic),
+                                            p.les == LesModel::Smagorinsky ? float(p.smagorinsky_constant) : 0.0f);
+  c.sponge_cells = p.sponge_tau > 0 ? p.sponge_cells : 0;
+  c.sponge_tau = float(p.sponge_tau);
+  return c;
 }
 
 std::array<float, 3> inflow_lattice_velocity(const LbmParams& p, const Flow& flow) {
@@ -219,6 +240,8 @@ std::string summary_line(const std::string& backend, const LbmParams& p, const F
     << p.cells[2] << " dx=" << fmt(p.dx) << " m dt=" << fmt(p.dt) << " s; collision "
     << to_string(p.collision);
   if (p.les == LesModel::Smagorinsky) o << " + smagorinsky(C_s=" << fmt(p.smagorinsky_constant) << ")";
+  if (p.sponge_cells > 0 && p.sponge_tau > 0)
+    o << "; sponge " << p.sponge_cells << " cells +" << fmt(p.sponge_tau) << " tau at open faces";
   o << "; tau=" << fmt(u.tau, 7) << " nu_lattice=" << fmt(u.nu_lattice) << "; flow " << fmt(flow.speed)
     << " m/s toward " << fmt(flow.direction) << " rad = u_lattice " << fmt(s) << " (Mach "
     << fmt(s * std::sqrt(3.0), 3) << "); max_speed " << fmt(p.max_speed) << " m/s = u_lattice "

@@ -1,0 +1,145 @@
+// Definition of step_rows(); included by one translation unit per velocity set.
+#pragma once
+
+#include "kernel.hpp"
+#include "simd.hpp"
+
+#include <omp.h>
+
+#include <cstring>
+
+namespace rheo::lbm::cpu {
+
+namespace {
+
+// Rank of a face rule for edges/corners: Wall > Inlet > Outflow (lattice.hpp, stream_source).
+inline int face_rank(FaceKind k) {
+  return k == FaceKind::Wall ? 3 : (k == FaceKind::Inlet ? 2 : (k == FaceKind::Outflow ? 1 : 0));
+}
+
+// Incoming population i of cell (x, y, z) by the shared rule, for cells off the fast path.
+template <class VS>
+inline float incoming(const StepArgs& a, int i, int x, int y, int z, std::size_t own_row) {
+  int sx, sy, sz;
+  const Source s = stream_source(a.boundary, x, y, z, VS::c(i, 0), VS::c(i, 1), VS::c(i, 2), sx, sy, sz);
+  switch (s) {
+    case Source::Cell:
+      return a.src[std::size_t(i) * a.pop_stride + (std::size_t(sz) * std::size_t(a.ny) + std::size_t(sy)) * std::size_t(a.nxp) + std::size_t(sx)];
+    case Source::Wall:
+      return a.src[std::size_t(opposite(i)) * a.pop_stride + own_row + std::size_t(x)];
+    case Source::Inlet:
+      return a.inlet[i];
+    case Source::Outflow: {
+      float own[VS::Q];
+      for (int j = 0; j < VS::Q; ++j) own[j] = a.src[std::size_t(j) * a.pop_stride + own_row + std::size_t(x)];
+      return outflow_ghost<VS>(a.boundary, x, y, z, i, own);
+    }
+  }
+  return 0.0f;
+}
+
+template <class VS>
+void gather_row(const StepArgs& a, int y, int z, float* rows) {
+  const int nx = a.nx, ny = a.ny, nz = a.nz, nxp = a.nxp;
+  const std::size_t own_row = (std::size_t(z) * std::size_t(ny) + std::size_t(y)) * std::size_t(nxp);
+  for (int i = 0; i < VS::Q; ++i) {
+    float* r = rows + std::size_t(i) * std::size_t(nxp);
+    const int cx = VS::c(i, 0), cy = VS::c(i, 1), cz = VS::c(i, 2);
+    // Source row in y and z: inside, wrapped (periodic) or outside a face.
+    int sy = y - cy, sz = z - cz, rank = 0;
+    if (sy < 0 || sy >= ny) {
+      const FaceKind k = a.boundary.face[2 + (sy < 0 ? 0 : 1)];
+      if (k == FaceKind::Periodic) sy = sy < 0 ? sy + ny : sy - ny;
+      else rank = face_rank(k);
+    }
+    if (sz < 0 || sz >= nz) {
+      const FaceKind k = a.boundary.face[4 + (sz < 0 ? 0 : 1)];
+      if (k == FaceKind::Periodic) sz = sz < 0 ? sz + nz : sz - nz;
+      else if (face_rank(k) > rank) rank = face_rank(k);
+    }
+    if (rank == 0) {
+      const float* s = a.src + std::size_t(i) * a.pop_stride +
+                       (std::size_t(sz) * std::size_t(ny) + std::size_t(sy)) * std::size_t(nxp);
+      const int x0 = cx > 0 ? 1 : 0, x1 = cx < 0 ? nx - 1 : nx;
+      std::memcpy(r + x0, s + (x0 - cx), std::size_t(x1 - x0) * sizeof(float));
+      if (cx > 0) r[0] = incoming<VS>(a, i, 0, y, z, own_row);
+      if (cx < 0) r[nx - 1] = incoming<VS>(a, i, nx - 1, y, z, own_row);
+    } else {
+      for (int x = 0; x < nx; ++x) r[x] = incoming<VS>(a, i, x, y, z, own_row);
+    }
+    for (int x = nx; x < nxp; ++x) r[x] = 0.0f;  // padding lanes: rest state, never stored to the API fields
+  }
+}
+
+}  // namespace
+
+template <class VS, CollisionModel M, LesModel L, bool FORCE>
+void step_rows(const StepArgs& a) {
+  constexpr int Q = VS::Q;
+  const int nx = a.nx, ny = a.ny, nz = a.nz, nxp = a.nxp;
+#pragma omp parallel num_threads(a.threads)
+  {
+    float* rows = a.scratch + std::size_t(omp_get_thread_num()) * a.scratch_floats_per_thread;
+    float* force_rows = rows + std::size_t(Q) * std::size_t(nxp);  // 3 rows
+    float* vel_rows = force_rows + 3 * std::size_t(nxp);            // 3 rows
+    float* sponge_row = vel_rows + 3 * std::size_t(nxp);            // 1 row
+#pragma omp for collapse(2) schedule(static)
+    for (int z = 0; z < nz; ++z) {
+      for (int y = 0; y < ny; ++y) {
+        gather_row<VS>(a, y, z, rows);
+        const std::size_t api_row = (std::size_t(z) * std::size_t(ny) + std::size_t(y)) * std::size_t(nx);
+        const std::size_t own_row = (std::size_t(z) * std::size_t(ny) + std::size_t(y)) * std::size_t(nxp);
+        if (FORCE) {
+          for (int c = 0; c < 3; ++c) {
+            std::memcpy(force_rows + std::size_t(c) * std::size_t(nxp), a.force + std::size_t(c) * a.cells + api_row,
+                        std::size_t(nx) * sizeof(float));
+            for (int x = nx; x < nxp; ++x) force_rows[std::size_t(c) * std::size_t(nxp) + std::size_t(x)] = 0.0f;
+          }
+        }
+        bool sponge = false;
+        for (int x = 0; x < nxp; ++x) {
+          sponge_row[x] = x < nx ? sponge_tau_increment(a.boundary, a.collision, x, y, z) : 0.0f;
+          sponge = sponge || sponge_row[x] != 0.0f;
+        }
+        for (int x0 = 0; x0 < nxp; x0 += kWidth) {
+          VFloat f[Q];
+          RHEO_UNROLL
+          for (int i = 0; i < Q; ++i) f[i] = VFloat::load(rows + std::size_t(i) * std::size_t(nxp) + std::size_t(x0));
+          VFloat fx(0.0f), fy(0.0f), fz(0.0f);
+          if (FORCE) {
+            fx = VFloat::load(force_rows + std::size_t(x0));
+            fy = VFloat::load(force_rows + std::size_t(nxp) + std::size_t(x0));
+            fz = VFloat::load(force_rows + 2 * std::size_t(nxp) + std::size_t(x0));
+          }
+          const VFloat tau_extra = sponge ? VFloat::load(sponge_row + std::size_t(x0)) : VFloat(0.0f);
+          const CellState<VFloat> s = collide<VS, M, L, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
+          RHEO_UNROLL
+          for (int i = 0; i < Q; ++i) f[i].stream(a.dst + std::size_t(i) * a.pop_stride + own_row + std::size_t(x0));
+          s.ux.store(vel_rows + std::size_t(x0));
+          s.uy.store(vel_rows + std::size_t(nxp) + std::size_t(x0));
+          s.uz.store(vel_rows + 2 * std::size_t(nxp) + std::size_t(x0));
+        }
+        for (int c = 0; c < 3; ++c)
+          std::memcpy(a.velocity + std::size_t(c) * a.cells + api_row, vel_rows + std::size_t(c) * std::size_t(nxp),
+                      std::size_t(nx) * sizeof(float));
+      }
+    }
+    store_fence();  // make this thread's non-temporal stores visible before the next step reads them
+  }
+}
+
+#define RHEO_LBM_INSTANTIATE(VS)                                                                 \
+  template void step_rows<VS, CollisionModel::BGK, LesModel::None, false>(const StepArgs&);          \
+  template void step_rows<VS, CollisionModel::BGK, LesModel::None, true>(const StepArgs&);           \
+  template void step_rows<VS, CollisionModel::BGK, LesModel::Smagorinsky, false>(const StepArgs&);   \
+  template void step_rows<VS, CollisionModel::BGK, LesModel::Smagorinsky, true>(const StepArgs&);    \
+  template void step_rows<VS, CollisionModel::TRT, LesModel::None, false>(const StepArgs&);          \
+  template void step_rows<VS, CollisionModel::TRT, LesModel::None, true>(const StepArgs&);           \
+  template void step_rows<VS, CollisionModel::TRT, LesModel::Smagorinsky, false>(const StepArgs&);   \
+  template void step_rows<VS, CollisionModel::TRT, LesModel::Smagorinsky, true>(const StepArgs&);    \
+  template void step_rows<VS, CollisionModel::Regularized, LesModel::None, false>(const StepArgs&);  \
+  template void step_rows<VS, CollisionModel::Regularized, LesModel::None, true>(const StepArgs&);   \
+  template void step_rows<VS, CollisionModel::Regularized, LesModel::Smagorinsky, false>(const StepArgs&); \
+  template void step_rows<VS, CollisionModel::Regularized, LesModel::Smagorinsky, true>(const StepArgs&);
+
+}  // namespace rheo::lbm::cpu
