@@ -20,10 +20,11 @@
 //    never a neighbour's, so a fused collide-stream-boundary kernel with in-place streaming
 //    (AA pattern or esoteric pull) needs no extra synchronisation at the faces.
 //
-// Cost per cell (float ops, D3Q19, counted from the code; FMA = 2): equilibrium ~8 + 6 per
-// direction; BGK with forcing ~330; TRT ~370; regularized ~520 (6-component stress projection
-// on top of BGK); Smagorinsky adds ~25 and one sqrt and one division. Memory traffic, not this,
-// bounds the step on both backends (see the README of lbm_cpu).
+// Cost per cell, D3Q19, counted in the lbm_cpu AVX-512 build (GCC 12; FMA = 2 flops; loads,
+// stores, shuffles not counted): BGK 268 flops; BGK + Smagorinsky 333 flops + 2 sqrt + 1 div
+// (the LES costs ~65 flops, 25%); BGK + Smagorinsky + Guo forcing 486; TRT + Smagorinsky +
+// forcing 579; regularized + Smagorinsky + forcing 565. At ~170 B of traffic per cell the step
+// is memory-bound on both backends (see the lbm_cpu README).
 #pragma once
 
 #if defined(__CUDACC__)

@@ -16,3 +16,8 @@ if(RHEO_LBM_CPU_ARCH)
 endif()
 
 rheo_add_plugin(lbm_cpu SOURCES plugin.cpp LIBRARIES rheo_lbm_cpu_core)
+
+# The conformance suite (tests/conformance) runs against the built plugin.
+if(COMMAND rheo_conformance)
+  rheo_conformance(lbm_cpu)
+endif()
