@@ -14,6 +14,7 @@
 #   --build DIR      build folder (default build-gpu)
 #   --plugins LIST   plugin folders to build, ';'-separated (default: all)
 #   --arch N         CUDA architectures (default 90: H100/H200 sm_90 + PTX)
+#   --targets "A B"  build only these targets (default: all)
 #   --test           run ctest after building
 #   --               everything after is passed to cmake's configure step
 set -euo pipefail
@@ -42,6 +43,7 @@ build="$here/build-gpu"
 plugins=""
 arch=90
 run_tests=0
+targets=()
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -49,10 +51,11 @@ while [[ $# -gt 0 ]]; do
     --build) build="$2"; shift 2 ;;
     --plugins) plugins="$2"; shift 2 ;;
     --arch) arch="$2"; shift 2 ;;
+    --targets) read -r -a targets <<< "$2"; shift 2 ;;
     --test) run_tests=1; shift ;;
     --) shift; extra=("$@"); break ;;
     -h|--help) sed -n '2,20p' "${BASH_SOURCE[0]}"; exit 0 ;;
-    *) die "unknown option '$1' (valid: --download, --prefix, --build, --plugins, --arch, --test, --)" ;;
+    *) die "unknown option '$1' (valid: --download, --prefix, --build, --plugins, --arch, --targets, --test, --)" ;;
   esac
 done
 
@@ -99,7 +102,9 @@ cmake_major=$(cmake --version | sed -n '1s/[^0-9]*\([0-9]*\).*/\1/p')
 [[ "${cmake_major:-3}" -ge 4 ]] && cmake_args+=(-DCMAKE_POLICY_VERSION_MINIMUM=3.5)
 
 cmake "${cmake_args[@]}" "${extra[@]}"
-cmake --build "$build" -j "$(nproc)"
+target_args=()
+for t in "${targets[@]}"; do target_args+=(--target "$t"); done
+cmake --build "$build" -j "$(nproc)" "${target_args[@]}"
 
 if [[ $run_tests -eq 1 ]]; then
   (cd "$build" && ctest -L 'unit|validation|conformance|gpu' --output-on-failure -j "$(nproc)")
