@@ -15,7 +15,7 @@ steps="${BENCH_STEPS:-300}"
 cat "$out/machine.txt"
 
 timeout 420 tools/gpu-build.sh --plugins "lbm_cpu;lbm_cuda" --build "$build" \
-  --targets "lbm_cuda_unit_tests lbm_cuda_gpu_tests lbm_cuda_bench rheo rheo_plugin_lbm_cuda rheo_plugin_lbm_cpu" \
+  --targets "lbm_cuda_unit_tests lbm_cuda_gpu_tests lbm_cuda_bench rheo_plugin_lbm_cuda" \
   -- -DRHEO_CUDA_VERBOSE=ON > "$out/build.log" 2>&1
 rc=$?
 grep -E "Compiling entry|registers|bytes stack" "$out/build.log" | sed -E 's/.*entry function .(_Z[^ ]*). for.*/\1/' | paste - - - > "$out/ptxas.txt" || true
@@ -32,6 +32,8 @@ timeout 240 "$build/plugins/lbm_cuda/bench/lbm_cuda_bench" --steps "$steps" --bl
   > "$out/bench.jsonl" 2> "$out/bench.txt"
 echo "bench rc=$?"; cat "$out/bench.txt"
 
+# The host executable and the CPU plugin, for `rheo bench fluid` (its failure does not stop the rest).
+timeout 200 cmake --build "$build" -j "$(nproc)" --target rheo rheo_plugin_lbm_cpu > "$out/build_host.log" 2>&1 || echo "host build failed (see build_host.log)"
 rheo="$build/host/rheo"
 [[ -x "$rheo" ]] || rheo=$(find "$build" -maxdepth 3 -name rheo -type f -perm -u+x | head -1)
 if [[ -n "$rheo" ]]; then
