@@ -18,3 +18,14 @@ if(TARGET rheo_lbm_validation AND TARGET rheo_lbm_cpu_core)
 else()
   message(STATUS "lbm_cuda: gpu tests need rheo_lbm_validation and rheo_lbm_cpu_core (lbm_cpu)")
 endif()
+
+# The shared conformance suite on lbm_cuda, where a GPU is present (skipped with the reason
+# elsewhere, exit code 77). Not through rheo_conformance(): that entry would fail on CI.
+add_executable(lbm_cuda_gpu_guard gpu_guard.cpp)
+target_link_libraries(lbm_cuda_gpu_guard PRIVATE rheo_lbm_cuda_core)
+target_compile_options(lbm_cuda_gpu_guard PRIVATE ${RHEO_WARNINGS})
+if(EXISTS ${CMAKE_SOURCE_DIR}/tests/conformance/CMakeLists.txt)
+  add_test(NAME conformance.lbm_cuda
+           COMMAND lbm_cuda_gpu_guard $<TARGET_FILE:rheo-conformance> --plugin lbm_cuda)
+  set_tests_properties(conformance.lbm_cuda PROPERTIES LABELS "conformance;gpu" SKIP_RETURN_CODE 77)
+endif()
