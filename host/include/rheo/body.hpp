@@ -93,6 +93,9 @@ class RHEO_EXPORT Body : public Plugin {
   // False when the body ignores apply_wrenches() (fixed or prescribed motion): a coupler may then
   // force its markers at full strength, since no body dynamics feed back into the fluid.
   virtual bool dynamic() const { return true; }
+
+  // Mass of each link (kg, num_links() of them, root first). The default suits one-link bodies.
+  virtual std::vector<double> link_masses() const { return std::vector<double>(num_links(), mass() / double(num_links())); }
 };
 
 }  // namespace rheo
