@@ -12,6 +12,8 @@ add_library(rheo_agents_core STATIC
   src/open_loop.cpp
 )
 target_include_directories(rheo_agents_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# rheo_tasks/flow_state.hpp (header-only): the fish tasks' s_flow formula, shared with ats/pfc.
+target_include_directories(rheo_agents_core PRIVATE ${PROJECT_SOURCE_DIR}/plugins/tasks/include)
 # torch as a SYSTEM include: its headers are not warning-clean under RHEO_WARNINGS.
 target_include_directories(rheo_agents_core SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
 target_link_libraries(rheo_agents_core PUBLIC rheo::api ${TORCH_LIBRARIES} PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS})
@@ -52,4 +54,13 @@ if(TARGET rheo_tasks_core)
   add_executable(rheo_agents_pendulum tools/pendulum_acceptance.cpp)
   target_link_libraries(rheo_agents_pendulum PRIVATE rheo_agents_core rheo_tasks_core)
   target_compile_options(rheo_agents_pendulum PRIVATE ${RHEO_WARNINGS})
+endif()
+
+# SIGKILL mid-training, `rheo run --resume`, identical learning curve (needs the host's rheo).
+if(TARGET rheo AND TARGET rheo_tasks_core)
+  add_test(NAME agents.resume_after_sigkill
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/resume_after_sigkill.sh $<TARGET_FILE:rheo>
+                   ${RHEO_PLUGIN_BUILD_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/tests/scenes/pendulum_sac_resume.toml
+                   ${CMAKE_CURRENT_BINARY_DIR}/resume_test)
+  set_tests_properties(agents.resume_after_sigkill PROPERTIES LABELS validation TIMEOUT 600)
 endif()

@@ -1,6 +1,7 @@
 #include "rheo_agents/estimated_flow_controller.hpp"
 
 #include <rheo/errors.hpp>
+#include <rheo_tasks/flow_state.hpp>
 
 #include <cmath>
 #include <numbers>
@@ -30,24 +31,20 @@ EstimatedFlowControllerParams estimated_flow_controller_params(const Config& c) 
 }
 
 std::array<double, 2> fish_flow_state(std::span<const double> obs, const Flow& mu) {
-  const double two_pi = 2.0 * std::numbers::pi;
-  double dtheta = std::fmod(mu.direction - obs[0] + std::numbers::pi, two_pi);
-  if (dtheta < 0) dtheta += two_pi;
-  dtheta -= std::numbers::pi;  // [-pi, pi), as the tasks' wrap_angle
-  return {dtheta, mu.speed - std::hypot(obs[1], obs[2])};
+  return rheo::tasks::flow_state(obs, mu);  // the tasks' own formula: one definition of s_flow
 }
 
 EstimatedFlowController::EstimatedFlowController(EstimatedFlowControllerParams p, Config config)
     : p_(std::move(p)), config_(std::move(config)) {
   set_torch_threads(p_.threads);
   try {
-    actor_ = load_sac_actor(p_.controller);
+    actor_ = load_sac_actor(resolve_scene_path(config_, "controller", p_.controller));
   } catch (const ConfigError&) {
     throw;
   } catch (const Error& e) {
     config_.fail("controller", e.what());
   }
-  const std::filesystem::path fce_file = std::filesystem::path(p_.estimator) / "estimator.npz";
+  const std::filesystem::path fce_file = resolve_scene_path(config_, "estimator", p_.estimator) / "estimator.npz";
   if (!std::filesystem::exists(fce_file))
     config_.fail("estimator", "'" + p_.estimator + "' holds no estimator.npz (train one with [run] mode = \"train_estimator\")");
   try {
@@ -89,8 +86,8 @@ void EstimatedFlowController::begin_episode(std::span<const double>) {
 std::vector<double> EstimatedFlowController::act_with(std::span<const double> observation, const Flow& mu, bool explore, Rng& rng) {
   std::vector<double> o(observation.begin(), observation.end());
   const auto s_flow = fish_flow_state(o, mu);
-  o[obs_dim_ - 2] = s_flow[0];
-  o[obs_dim_ - 1] = s_flow[1];
+  o[rheo::tasks::flow_state_index(obs_dim_)] = s_flow[0];
+  o[rheo::tasks::flow_state_index(obs_dim_) + 1] = s_flow[1];
   return actor_.act(o, explore, rng);
 }
 

@@ -185,7 +185,7 @@ std::vector<double> FlowEstimator::act(std::span<const double>, bool) {
 std::map<std::string, double> FlowEstimator::train_offline() {
   if (p_.checkpoint.empty())
     config_.fail("checkpoint", "names no sac checkpoint folder: the estimator trains on that controller's replay buffer");
-  const std::filesystem::path file = std::filesystem::path(p_.checkpoint) / "checkpoint.npz";
+  const std::filesystem::path file = resolve_scene_path(config_, "checkpoint", p_.checkpoint) / "checkpoint.npz";
   if (!std::filesystem::exists(file))
     config_.fail("checkpoint", "'" + p_.checkpoint + "' holds no checkpoint.npz (a sac checkpoint folder is expected)");
   ReplayBuffer replay;

@@ -1,5 +1,6 @@
 #include "rheo_agents/npz.hpp"
 
+#include <rheo/config.hpp>
 #include <rheo/errors.hpp>
 
 #include <zlib.h>
@@ -261,6 +262,15 @@ const NpyArray& require(const NpzArchive& archive, const std::string& name, cons
   auto it = archive.find(name);
   if (it == archive.end()) throw Error(file.string() + ": missing array '" + name + "' (not a checkpoint of this agent, or written by another version)");
   return it->second;
+}
+
+std::filesystem::path resolve_scene_path(const Config& config, const std::string& key, const std::string& value) {
+  std::filesystem::path p = value;
+  if (p.empty() || p.is_absolute() || std::filesystem::exists(p) || !config.has(key)) return p;
+  const std::string& scene = config.entry(key).where.file;
+  if (scene.empty()) return p;
+  const auto beside = std::filesystem::path(scene).parent_path() / p;
+  return std::filesystem::exists(beside) ? beside : p;
 }
 
 }  // namespace rheo::agents

@@ -13,7 +13,7 @@
 #include <functional>
 #include <vector>
 
-namespace rheo::agents::testing {
+namespace rheo::agents::loop {
 
 // Fluid- and body-free world: the pendulum integrates its own dynamics.
 class EmptyWorld : public World {
@@ -100,4 +100,4 @@ inline SacParams pendulum_reference_params() {
   return p;
 }
 
-}  // namespace rheo::agents::testing
+}  // namespace rheo::agents::loop

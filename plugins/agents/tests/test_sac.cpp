@@ -1,1 +1,230 @@
+#include "rheo_agents/sac.hpp"
+
+#include <rheo/errors.hpp>
+
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+
+namespace fs = std::filesystem;
+using namespace rheo::agents;
+
+namespace {
+
+rheo::TaskSpec box_spec(int obs, int act, double lo = -2, double hi = 3) {
+  rheo::TaskSpec s;
+  for (int i = 0; i < obs; ++i) {
+    s.observation.low.push_back(-1);
+    s.observation.high.push_back(1);
+  }
+  for (int i = 0; i < act; ++i) {
+    s.action.low.push_back(lo);
+    s.action.high.push_back(hi);
+  }
+  return s;
+}
+
+SacParams small_params() {
+  SacParams p;
+  p.hidden_sizes = {32, 32};
+  p.batch_size = 16;
+  p.replay_size = 1000;
+  p.warmup_steps = 20;
+  return p;
+}
+
+fs::path temp_dir(const std::string& name) {
+  auto d = fs::temp_directory_path() / ("rheo_sac_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+// A deterministic stream of synthetic transitions (the environment is irrelevant here).
+struct Feed {
+  Feed(Rng r, int o_dim, int a_dim) : rng(r), obs(o_dim), act(a_dim) {}
+  Rng rng;
+  int obs, act;
+  std::int64_t step = 0;
+  std::vector<double> o, n, a;
+  rheo::Transition next(Sac& agent) {
+    o.resize(std::size_t(obs));
+    n.resize(std::size_t(obs));
+    for (auto& x : o) x = rng.uniform(-1, 1);
+    for (auto& x : n) x = rng.uniform(-1, 1);
+    a = agent.act(o, true);
+    ++step;
+    return rheo::Transition{o, a, rng.uniform(-1, 1), n, step % 37 == 0, step % 50 == 0, rheo::Flow{0.5, 0.1}};
+  }
+};
+
+bool same_arrays(const NpzArchive& x, const NpzArchive& y) {
+  if (x.size() != y.size()) return false;
+  for (const auto& [k, v] : x) {
+    auto it = y.find(k);
+    if (it == y.end() || it->second.bytes != v.bytes || it->second.shape != v.shape) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+TEST(Sac, SchemaDocumentsEveryParameter) {
+  const auto s = sac_schema();
+  for (const auto& p : s.params()) {
+    EXPECT_FALSE(p.doc.empty()) << p.name;
+    EXPECT_TRUE(p.default_value.has_value()) << p.name;
+  }
+  EXPECT_NE(s.find("gamma"), nullptr);
+  EXPECT_NE(s.find("warmup_steps"), nullptr);
+}
+
+TEST(Sac, SquashedLogProbMatchesTheChangeOfVariables) {
+  // log p(a) = log N(u; mean, std) - sum log(1 - tanh(u)^2), computed here in double from the
+  // actor's own mean and log-std; float32 networks agree to ~1e-5 relative, 1e-3 absolute is loose.
+  Rng rng(5);
+  SquashedGaussianActor actor;
+  actor.net = Mlp({3, 16, 4}, rng);
+  actor.low = {-1, -1};
+  actor.high = {1, 1};
+  torch::NoGradGuard ng;
+  const auto obs = torch::randn({8, 3});
+  const auto noise = torch::randn({8, 2});
+  const auto [a, logp] = actor.sample(obs, noise);
+  const auto out = actor.net.forward(obs).to(torch::kFloat64);
+  for (int b = 0; b < 8; ++b) {
+    double expect = 0;
+    for (int j = 0; j < 2; ++j) {
+      const double mean = out[b][j].item<double>();
+      const double ls = std::clamp(out[b][2 + j].item<double>(), -20.0, 2.0);
+      const double u = mean + std::exp(ls) * noise[b][j].item<double>();
+      EXPECT_NEAR(a[b][j].item<double>(), std::tanh(u), 1e-5);
+      expect += -0.5 * std::pow((u - mean) / std::exp(ls), 2) - ls - 0.5 * std::log(2 * std::numbers::pi) -
+                std::log(1 - std::tanh(u) * std::tanh(u));
+    }
+    EXPECT_NEAR(logp[b][0].item<double>(), expect, 1e-3) << b;
+  }
+}
+
+TEST(Sac, ActionsStayInBoundsAndResetIsReproducible) {
+  rheo::Context ctx;
+  Sac a(small_params(), ctx), b(small_params(), ctx);
+  a.setup(box_spec(3, 2));
+  b.setup(box_spec(3, 2));
+  a.reset(11);
+  b.reset(11);
+  const std::vector<double> obs{0.1, -0.2, 0.3};
+  for (int i = 0; i < 50; ++i) {
+    const auto x = a.act(obs, true), y = b.act(obs, true);
+    EXPECT_EQ(x, y);
+    for (double v : x) {
+      EXPECT_GE(v, -2.0);
+      EXPECT_LE(v, 3.0);
+    }
+  }
+  EXPECT_EQ(a.act(obs, false), b.act(obs, false));
+  b.reset(12);
+  EXPECT_NE(a.act(obs, false), b.act(obs, false));  // other seed, other weights
+}
+
+TEST(Sac, CriticLearnsDiscountedValueAndRespectsTermination) {
+  // Constant reward 1, alpha ~ 0: Q -> 1 / (1 - gamma) = 2 when never terminated (bootstrapped,
+  // truncation included), Q -> 1 when every transition is terminal. 0.1 covers the remaining
+  // optimisation error after 1500 updates of a small net (the two answers differ by 1).
+  for (bool terminal : {false, true}) {
+    SacParams p = small_params();
+    p.gamma = 0.5;
+    p.auto_alpha = false;
+    p.initial_alpha = 1e-8;
+    p.critic_lr = 3e-3;
+    p.tau = 0.05;
+    p.warmup_steps = 1 << 30;  // only explicit updates below
+    rheo::Context ctx;
+    Sac sac(p, ctx);
+    sac.setup(box_spec(2, 1));
+    sac.reset(3);
+    Rng rng(4);
+    for (int t = 0; t < 500; ++t) {
+      std::vector<double> o{rng.uniform(-1, 1), rng.uniform(-1, 1)}, n{rng.uniform(-1, 1), rng.uniform(-1, 1)};
+      std::vector<double> a{rng.uniform(-2, 3)};
+      sac.observe(rheo::Transition{o, a, 1.0, n, terminal, !terminal && t % 20 == 19, {}});
+    }
+    std::map<std::string, double> m;
+    for (int i = 0; i < 1500; ++i) m = sac.update();
+    EXPECT_NEAR(m.at("q_mean"), terminal ? 1.0 : 2.0, 0.1) << (terminal ? "terminal" : "bootstrapped");
+  }
+}
+
+TEST(Sac, TemperatureFallsWhenEntropyExceedsItsTarget) {
+  SacParams p = small_params();
+  p.target_entropy_per_action = -5.0;  // far below a fresh policy's entropy
+  rheo::Context ctx;
+  Sac sac(p, ctx);
+  sac.setup(box_spec(2, 1));
+  sac.reset(3);
+  Feed feed{Rng(1), 2, 1};
+  for (int t = 0; t < 100; ++t) sac.observe(feed.next(sac));
+  EXPECT_GT(sac.updates(), 50);
+  EXPECT_LT(sac.alpha(), 0.97);  // 80 Adam steps of lr 1e-3 on log alpha: about exp(-0.08)
+}
+
+TEST(Sac, CheckpointRoundTripIsBitExactAndContinuesIdentically) {
+  // A small ring (replay_size 60 < 150 transitions) so the reload also covers a wrapped buffer.
+  SacParams p = small_params();
+  p.replay_size = 60;
+  rheo::Context ctx;
+  Sac a(p, ctx);
+  a.setup(box_spec(3, 2));
+  a.reset(21);
+  Feed fa{Rng(8), 3, 2};
+  for (int t = 0; t < 150; ++t) a.observe(fa.next(a));
+  const auto dir = temp_dir("ckpt");
+  a.save(dir);
+  EXPECT_TRUE(fs::exists(dir / "checkpoint.npz"));
+  EXPECT_TRUE(fs::exists(dir / "weights.npz"));
+
+  Sac b(p, ctx);
+  b.setup(box_spec(3, 2));
+  b.reset(999);  // everything is overwritten by load
+  b.load(dir);
+  EXPECT_TRUE(same_arrays(a.state_arrays(), b.state_arrays()));
+  EXPECT_EQ(a.total_steps(), b.total_steps());
+  EXPECT_EQ(a.updates(), b.updates());
+
+  Feed fb = fa;  // the same transition stream from here on
+  for (int t = 0; t < 40; ++t) {
+    const auto ma = a.observe(fa.next(a));
+    const auto mb = b.observe(fb.next(b));
+    ASSERT_EQ(fa.a, fb.a) << "exploration actions diverged at step " << t;
+    ASSERT_EQ(ma, mb) << "update metrics diverged at step " << t;
+  }
+  EXPECT_TRUE(same_arrays(a.state_arrays(), b.state_arrays()));
+  fs::remove_all(dir);
+}
+
+TEST(Sac, LoadRefusesAnotherTasksCheckpoint) {
+  rheo::Context ctx;
+  Sac a(small_params(), ctx), b(small_params(), ctx);
+  a.setup(box_spec(3, 2));
+  b.setup(box_spec(4, 2));
+  const auto dir = temp_dir("mismatch");
+  a.save(dir);
+  EXPECT_THROW(b.load(dir), rheo::Error);
+  EXPECT_THROW(b.load(dir / "nowhere"), rheo::Error);
+  fs::remove_all(dir);
+}
+
+TEST(Sac, ExportedActorReproducesThePolicy) {
+  rheo::Context ctx;
+  Sac a(small_params(), ctx);
+  a.setup(box_spec(3, 2));
+  a.reset(5);
+  const auto dir = temp_dir("export");
+  a.save(dir);
+  const auto actor = load_sac_actor(dir);
+  Rng unused(0);
+  const std::vector<double> obs{0.3, 0.1, -0.7};
+  EXPECT_EQ(actor.act(obs, false, unused), a.act(obs, false));
+  fs::remove_all(dir);
+}

@@ -23,9 +23,9 @@ int main(int argc, char** argv) {
   for (int i = 4; i < argc; ++i) {
     const auto seed = std::strtoull(argv[i], nullptr, 10);
     rheo::Context ctx;
-    Sac sac(testing::pendulum_reference_params(), ctx);
+    Sac sac(loop::pendulum_reference_params(), ctx);
     const auto t0 = std::chrono::steady_clock::now();
-    auto curve = testing::train_pendulum(sac, seed, steps, every, 10, [&](const testing::CurvePoint& p) {
+    auto curve = loop::train_pendulum(sac, seed, steps, every, 10, [&](const loop::CurvePoint& p) {
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       out << seed << "," << p.steps << "," << p.eval_mean << "," << p.eval_std << "," << p.last_train_return << "," << wall
           << "\n";

@@ -8,7 +8,7 @@
 //      previous estimate, mu_hat(k) = phi(history, tentative a_k), and the action is recomputed
 //      with mu_hat(k) (one fixed-point step; the flow is constant within an episode).
 // s_flow = [wrap(theta_hat - theta_robot), v_hat - |v_robot|], the ats/pfc formula
-// (plugins/tasks/include/rheo_tasks/fish_observation.hpp), with theta_robot the observation's
+// (plugins/tasks/include/rheo_tasks/flow_state.hpp), with theta_robot the observation's
 // entry 0 and v_robot its entries 1, 2; s_flow are the last two entries.
 #pragma once
 

@@ -44,3 +44,15 @@ const NpyArray& require(const NpzArchive& archive, const std::string& name,
                         const std::filesystem::path& file);
 
 }  // namespace rheo::agents
+
+namespace rheo {
+class Config;
+}
+
+namespace rheo::agents {
+
+// A folder named by a scene key: as written when it exists (relative to the working directory),
+// else relative to the scene file that set the key (as the runner resolves [run].checkpoint).
+std::filesystem::path resolve_scene_path(const Config& config, const std::string& key, const std::string& value);
+
+}  // namespace rheo::agents
