@@ -53,6 +53,11 @@ class FishBody final : public Body {
   double volume() const override { return volume_; }
   double mass() const override { return mass_; }
   double length() const override { return length_; }
+  std::vector<double> link_masses() const override {
+    std::vector<double> m;
+    for (const auto& p : props_) m.push_back(p.mass);
+    return m;
+  }
   std::vector<double> joint_arclengths() const override;
   void write_surface(const std::filesystem::path& file) const override;
 
@@ -118,6 +123,8 @@ class RigidShape final : public Body {
   double length() const override { return extent_x_; }
   std::vector<double> joint_arclengths() const override { return {}; }
   void write_surface(const std::filesystem::path& file) const override;
+
+  bool dynamic() const override { return motion_ == Motion::Free; }
 
   enum class Motion { Fixed, Prescribed, Free };
   Motion motion() const { return motion_; }

@@ -1,0 +1,51 @@
+// Discrete delta kernels shared by the host and the CUDA code (no std:: containers, no exceptions).
+#pragma once
+
+#include <math.h>
+
+#if defined(__CUDACC__)
+#define RHEO_IBM_HD __host__ __device__
+#else
+#define RHEO_IBM_HD
+#endif
+
+namespace rheo::ibm::delta {
+
+// Peskin's 4-point kernel (Peskin 2002, eq. 6.27): support |r| < 2.
+RHEO_IBM_HD inline double peskin4(double r) {
+  const double a = fabs(r);
+  if (a < 1.0) return (3.0 - 2.0 * a + sqrt(fmax(0.0, 1.0 + 4.0 * a - 4.0 * a * a))) / 8.0;
+  if (a < 2.0) return (5.0 - 2.0 * a - sqrt(fmax(0.0, -7.0 + 12.0 * a - 4.0 * a * a))) / 8.0;
+  return 0.0;
+}
+
+// Roma, Peskin & Berger's 3-point kernel (1999): support |r| <= 1.5.
+RHEO_IBM_HD inline double roma3(double r) {
+  const double a = fabs(r);
+  if (a <= 0.5) return (1.0 + sqrt(fmax(0.0, 1.0 - 3.0 * a * a))) / 3.0;
+  if (a <= 1.5) return (5.0 - 3.0 * a - sqrt(fmax(0.0, 1.0 - 3.0 * (1.0 - a) * (1.0 - a)))) / 6.0;
+  return 0.0;
+}
+
+// The stencil of a marker at lattice coordinate X along one axis: first cell and weights.
+struct Stencil1 {
+  int first;
+  double w[4];
+};
+
+// peskin: true for the 4-point kernel (cells floor(X)-1 .. floor(X)+2), false for the 3-point one
+// (cells round(X)-1 .. round(X)+1; w[3] = 0).
+RHEO_IBM_HD inline Stencil1 stencil(bool peskin, double X) {
+  Stencil1 s;
+  if (peskin) {
+    s.first = int(floor(X)) - 1;
+    for (int i = 0; i < 4; ++i) s.w[i] = peskin4(X - double(s.first + i));
+  } else {
+    s.first = int(floor(X + 0.5)) - 1;
+    for (int i = 0; i < 3; ++i) s.w[i] = roma3(X - double(s.first + i));
+    s.w[3] = 0.0;
+  }
+  return s;
+}
+
+}  // namespace rheo::ibm::delta

@@ -1,0 +1,55 @@
+// Long validation (label `long`: not in CI; run by hand, results recorded in the README).
+#include "swim_support.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace rheo;
+using namespace rheo::ibm;
+using namespace rheo::ibm::test;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+}
+
+// Fixed sphere, Re = 100, 16 cells per diameter, 12 D x 6 D x 6 D (blockage 2.2%), 3 passes of
+// multi-direct forcing. Reference Cd = 1.09 (REFERENCES.md §3; J&P 1.10, Mittal 1.08): within 5%.
+TEST(Long, SphereDragRe100Resolved) {
+  const double U = 0.1, D = 0.16;  // dx = 1 cm, 16 cells
+  Scene s;
+  s.fluid = make_fluid({{"cells", std::vector<std::int64_t>{192, 96, 96}}, {"dx", 0.01}, {"dt", 0.006},
+                        {"viscosity", U * D / 100.0}, {"les", std::string("none")}, {"max_speed", U},
+                        {"boundary_y_min", std::string("periodic")}, {"boundary_y_max", std::string("periodic")},
+                        {"boundary_z_min", std::string("periodic")}, {"boundary_z_max", std::string("periodic")}});
+  s.bodies.push_back(make_sphere({{"radius", 0.5 * D}, {"markers", std::int64_t(1600)}, {"position", std::vector<double>{-0.4, 0.0, 0.0}}}));
+  s.coupler = make_coupler({{"iterations", std::int64_t(3)}});
+  attach(s);
+  s.fluid->set_flow(Flow{0, U});
+  s.fluid->reset(1);
+  const int steps = 4000, average = 800;
+  double sum = 0;
+  for (int i = 0; i < steps; ++i) {
+    s.step();
+    if (i >= steps - average) sum += s.coupler->diagnostics().at("force_x");
+    if (i % 500 == 0) std::printf("  step %d Fx %.5g N\n", i, s.coupler->diagnostics().at("force_x"));
+  }
+  const double cd = (sum / average) / (0.5 * 1000.0 * U * U * kPi * 0.25 * D * D);
+  std::printf("resolved sphere Re 100: Cd = %.4f (reference 1.09)\n", cd);
+  EXPECT_NEAR(cd, 1.09, 0.05 * 1.09);
+}
+
+// Swimming on the paper's full grid, 200 x 200 x 50 cells (dx 2 cm, dt 4 ms), 10000 markers.
+TEST(Long, SwimmingPapersGrid) {
+  const SwimResult slow = swim(2.0, {200, 200, 50}, 10000, 5.0);
+  const SwimResult fast = swim(3.0, {200, 200, 50}, 10000, 5.0);
+  std::printf("swimming, paper's grid CPU: 2 Hz: %.3f BL/s, St %.3f; 3 Hz: %.3f BL/s, St %.3f\n", slow.speed_bl, slow.strouhal,
+              fast.speed_bl, fast.strouhal);
+  for (const SwimResult* r : {&slow, &fast}) {
+    EXPECT_GT(r->speed_bl, 0.2);
+    EXPECT_LT(r->speed_bl, 2.0);
+    EXPECT_GT(r->strouhal, 0.2);
+    EXPECT_LT(r->strouhal, 1.0);
+  }
+  EXPECT_GT(fast.speed_bl, slow.speed_bl);
+}
