@@ -4,6 +4,7 @@
 // threads=N sets the OpenMP threads; force=1 applies a (small, uniform) force field.
 #include "lbm_cpu.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -25,7 +26,8 @@ int main(int argc, char** argv) {
     const std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
     if (k == "threads") threads = std::atoi(v.c_str());
     else if (k == "force") force = v == "1";
-    else if (k == "smagorinsky_constant" || k == "viscosity" || k == "dt" || k == "dx") overrides.push_back({k, std::stod(v)});
+    else if (k == "smagorinsky_constant" || k == "viscosity" || k == "dt" || k == "dx" || k == "sponge_tau") overrides.push_back({k, std::stod(v)});
+    else if (k == "sponge_cells") overrides.push_back({k, std::int64_t(std::stoll(v))});
     else overrides.push_back({k, v});
   }
   rheo::Context ctx;
@@ -38,17 +40,29 @@ int main(int argc, char** argv) {
     for (std::size_t k = 0; k < f.component_stride; ++k) f.data[k] = 1e-7f;
   }
   fluid->step();  // warm-up
-  const auto t0 = std::chrono::steady_clock::now();
-  for (int s = 0; s < steps; ++s) fluid->step();
-  const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // Mean over all steps, and the fastest single step: on a shared machine (other jobs running)
+  // the fastest step is the best estimate of the unshared rate; bench_info()'s copy is a
+  // best-of-5 likewise.
+  double sec = 0, best = 1e30;
+  for (int s = 0; s < steps; ++s) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fluid->step();
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    sec += dt;
+    best = std::min(best, dt);
+  }
   fluid->check_health();
   const auto info = fluid->bench_info();
   const double cells = double(fluid->grid().cells());
   const double mlups = cells * steps / sec / 1e6;
   const double gbps = mlups * 1e6 * info.bytes_per_cell / 1e9;
+  const double mlups_best = cells / best / 1e6;
+  const double gbps_best = mlups_best * 1e6 * info.bytes_per_cell / 1e9;
   std::printf("{\"plugin\":\"lbm_cpu\",\"cells\":[%d,%d,%d],\"steps\":%d,\"threads\":%d,\"mlups\":%.2f,"
-              "\"bytes_per_cell\":%.0f,\"achieved_gbps\":%.2f,\"copy_gbps\":%.2f,\"roofline_fraction\":%.3f}\n",
+              "\"bytes_per_cell\":%.0f,\"achieved_gbps\":%.2f,\"copy_gbps\":%.2f,\"roofline_fraction\":%.3f,"
+              "\"mlups_best_step\":%.2f,\"roofline_fraction_best_step\":%.3f}\n",
               fluid->grid().nx, fluid->grid().ny, fluid->grid().nz, steps, fluid->threads(), mlups,
-              info.bytes_per_cell, gbps, info.copy_gbps, gbps / info.copy_gbps);
+              info.bytes_per_cell, gbps, info.copy_gbps, gbps / info.copy_gbps, mlups_best,
+              gbps_best / info.copy_gbps);
   return 0;
 }

@@ -216,12 +216,22 @@ RHEO_HD RHEO_LBM_INLINE void velocity_from_moments(const T& drho, const T& jx, c
 // face is set to 0: a zero-gradient face that lets fluid back in at its own speed feeds eddies
 // through it without bound (the "backflow" instability). Local, so in-place streaming needs no
 // extra synchronisation.
+// The two halves of outflow_ghost(), for backends that compute the cell's velocity once and
+// resolve several populations with it.
 template <class VS, class T>
-RHEO_HD RHEO_LBM_INLINE T outflow_ghost(const BoxBoundary& b, int x, int y, int z, int i, const T own[VS::Q]) {
+RHEO_HD RHEO_LBM_INLINE void outflow_velocity(const T own[VS::Q], T u[3]) {
   T drho, jx, jy, jz;
   moments<VS>(own, drho, jx, jy, jz);
   const T inv_rho = T(1.0f) / (drho + T(1.0f));
-  T u[3] = {jx * inv_rho, jy * inv_rho, jz * inv_rho};
+  u[0] = jx * inv_rho;
+  u[1] = jy * inv_rho;
+  u[2] = jz * inv_rho;
+}
+
+template <class VS, class T>
+RHEO_HD RHEO_LBM_INLINE T outflow_ghost_from_velocity(const BoxBoundary& b, int x, int y, int z, int i,
+                                                      const T own_u[3]) {
+  T u[3] = {own_u[0], own_u[1], own_u[2]};
   const int p[3] = {x, y, z};
   for (int a = 0; a < 3; ++a) {
     const int s = p[a] - VS::c(i, a);
@@ -230,6 +240,13 @@ RHEO_HD RHEO_LBM_INLINE T outflow_ghost(const BoxBoundary& b, int x, int y, int 
   }
   const T cu = c_dot<VS>(i, u[0], u[1], u[2]);
   return T(VS::w(i)) * (T(3.0f) * cu + T(4.5f) * cu * cu - T(1.5f) * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]));
+}
+
+template <class VS, class T>
+RHEO_HD RHEO_LBM_INLINE T outflow_ghost(const BoxBoundary& b, int x, int y, int z, int i, const T own[VS::Q]) {
+  T u[3];
+  outflow_velocity<VS>(own, u);
+  return outflow_ghost_from_velocity<VS>(b, x, y, z, i, u);
 }
 
 // ---------------------------------------------------------------------------------------------

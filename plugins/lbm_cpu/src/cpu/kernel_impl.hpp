@@ -6,6 +6,8 @@
 
 #include <omp.h>
 
+#include <cstdint>
+#include <algorithm>
 #include <cstring>
 
 namespace rheo::lbm::cpu {
@@ -18,8 +20,10 @@ inline int face_rank(FaceKind k) {
 }
 
 // Incoming population i of cell (x, y, z) by the shared rule, for cells off the fast path.
+// own_u: the cell's outflow velocity (outflow_velocity()), computed on first use (own_u_valid).
 template <class VS>
-inline float incoming(const StepArgs& a, int i, int x, int y, int z, std::size_t own_row) {
+inline float incoming(const StepArgs& a, int i, int x, int y, int z, std::size_t own_row, float own_u[3],
+                      bool& own_u_valid) {
   int sx, sy, sz;
   const Source s = stream_source(a.boundary, x, y, z, VS::c(i, 0), VS::c(i, 1), VS::c(i, 2), sx, sy, sz);
   switch (s) {
@@ -30,9 +34,13 @@ inline float incoming(const StepArgs& a, int i, int x, int y, int z, std::size_t
     case Source::Inlet:
       return a.inlet[i];
     case Source::Outflow: {
-      float own[VS::Q];
-      for (int j = 0; j < VS::Q; ++j) own[j] = a.src[std::size_t(j) * a.pop_stride + own_row + std::size_t(x)];
-      return outflow_ghost<VS>(a.boundary, x, y, z, i, own);
+      if (!own_u_valid) {
+        float own[VS::Q];
+        for (int j = 0; j < VS::Q; ++j) own[j] = a.src[std::size_t(j) * a.pop_stride + own_row + std::size_t(x)];
+        outflow_velocity<VS>(own, own_u);
+        own_u_valid = true;
+      }
+      return outflow_ghost_from_velocity<VS>(a.boundary, x, y, z, i, own_u);
     }
   }
   return 0.0f;
@@ -42,32 +50,49 @@ template <class VS>
 void gather_row(const StepArgs& a, int y, int z, float* rows) {
   const int nx = a.nx, ny = a.ny, nz = a.nz, nxp = a.nxp;
   const std::size_t own_row = (std::size_t(z) * std::size_t(ny) + std::size_t(y)) * std::size_t(nxp);
+  bool row_slow[VS::Q];  // population i of this row needs the per-cell rule everywhere
+  bool any_slow = false;
   for (int i = 0; i < VS::Q; ++i) {
     float* r = rows + std::size_t(i) * std::size_t(nxp);
     const int cx = VS::c(i, 0), cy = VS::c(i, 1), cz = VS::c(i, 2);
     // Source row in y and z: inside, wrapped (periodic) or outside a face.
-    int sy = y - cy, sz = z - cz, rank = 0;
+    int sy = y - cy, sz = z - cz;
+    bool outside = false;
     if (sy < 0 || sy >= ny) {
-      const FaceKind k = a.boundary.face[2 + (sy < 0 ? 0 : 1)];
-      if (k == FaceKind::Periodic) sy = sy < 0 ? sy + ny : sy - ny;
-      else rank = face_rank(k);
+      if (a.boundary.face[2 + (sy < 0 ? 0 : 1)] == FaceKind::Periodic) sy = sy < 0 ? sy + ny : sy - ny;
+      else outside = true;
     }
     if (sz < 0 || sz >= nz) {
-      const FaceKind k = a.boundary.face[4 + (sz < 0 ? 0 : 1)];
-      if (k == FaceKind::Periodic) sz = sz < 0 ? sz + nz : sz - nz;
-      else if (face_rank(k) > rank) rank = face_rank(k);
+      if (a.boundary.face[4 + (sz < 0 ? 0 : 1)] == FaceKind::Periodic) sz = sz < 0 ? sz + nz : sz - nz;
+      else outside = true;
     }
-    if (rank == 0) {
+    row_slow[i] = outside;
+    any_slow = any_slow || outside;
+    if (!outside) {
       const float* s = a.src + std::size_t(i) * a.pop_stride +
                        (std::size_t(sz) * std::size_t(ny) + std::size_t(sy)) * std::size_t(nxp);
       const int x0 = cx > 0 ? 1 : 0, x1 = cx < 0 ? nx - 1 : nx;
       std::memcpy(r + x0, s + (x0 - cx), std::size_t(x1 - x0) * sizeof(float));
-      if (cx > 0) r[0] = incoming<VS>(a, i, 0, y, z, own_row);
-      if (cx < 0) r[nx - 1] = incoming<VS>(a, i, nx - 1, y, z, own_row);
-    } else {
-      for (int x = 0; x < nx; ++x) r[x] = incoming<VS>(a, i, x, y, z, own_row);
     }
     for (int x = nx; x < nxp; ++x) r[x] = 0.0f;  // padding lanes: rest state, never stored to the API fields
+  }
+  // Cells off the fast path: the two row ends (x - c_x outside) and, in rows next to a y or z
+  // face, the populations coming from beyond it. One outflow velocity per cell at most.
+  auto fix_cell = [&](int x) {
+    float own_u[3];
+    bool own_u_valid = false;
+    for (int i = 0; i < VS::Q; ++i) {
+      const int cx = VS::c(i, 0);
+      const bool end = (cx > 0 && x == 0) || (cx < 0 && x == nx - 1);
+      if (row_slow[i] || end)
+        rows[std::size_t(i) * std::size_t(nxp) + std::size_t(x)] = incoming<VS>(a, i, x, y, z, own_row, own_u, own_u_valid);
+    }
+  };
+  if (any_slow) {
+    for (int x = 0; x < nx; ++x) fix_cell(x);
+  } else {
+    fix_cell(0);
+    if (nx > 1) fix_cell(nx - 1);
   }
 }
 
@@ -83,6 +108,12 @@ void step_rows(const StepArgs& a) {
     float* force_rows = rows + std::size_t(Q) * std::size_t(nxp);  // 3 rows
     float* vel_rows = force_rows + 3 * std::size_t(nxp);            // 3 rows
     float* sponge_row = vel_rows + 3 * std::size_t(nxp);            // 1 row
+    const int S = a.collision.sponge_cells > 0 && a.collision.sponge_tau > 0.0f ? a.collision.sponge_cells : 0;
+    float sponge_table[65];  // sponge_cells <= 64 (schema)
+    for (int d = 0; d < S && d < 65; ++d) {
+      const float r = 1.0f - float(d) / float(S);
+      sponge_table[d] = a.collision.sponge_tau * r * r;  // as sponge_tau_increment()
+    }
 #pragma omp for collapse(2) schedule(static)
     for (int z = 0; z < nz; ++z) {
       for (int y = 0; y < ny; ++y) {
@@ -96,10 +127,27 @@ void step_rows(const StepArgs& a) {
             for (int x = nx; x < nxp; ++x) force_rows[std::size_t(c) * std::size_t(nxp) + std::size_t(x)] = 0.0f;
           }
         }
+        // Absorbing layer: the same values as sponge_tau_increment(), from the distance to the
+        // nearest open face (y, z once per row; x per cell) and a table by distance.
         bool sponge = false;
-        for (int x = 0; x < nxp; ++x) {
-          sponge_row[x] = x < nx ? sponge_tau_increment(a.boundary, a.collision, x, y, z) : 0.0f;
-          sponge = sponge || sponge_row[x] != 0.0f;
+        if (S > 0) {
+          int d_yz = S;
+          const FaceKind* fk = a.boundary.face;
+          auto open = [](FaceKind k) { return k == FaceKind::Inlet || k == FaceKind::Outflow; };
+          if (open(fk[2])) d_yz = std::min(d_yz, y);
+          if (open(fk[3])) d_yz = std::min(d_yz, ny - 1 - y);
+          if (open(fk[4])) d_yz = std::min(d_yz, z);
+          if (open(fk[5])) d_yz = std::min(d_yz, nz - 1 - z);
+          const bool lo = open(fk[0]), hi = open(fk[1]);
+          if (d_yz < S || lo || hi) {
+            for (int x = 0; x < nxp; ++x) {
+              int d = d_yz;
+              if (lo) d = std::min(d, x);
+              if (hi) d = std::min(d, nx - 1 - x);
+              sponge_row[x] = (x < nx && d < S) ? sponge_table[d] : 0.0f;
+            }
+            sponge = true;
+          }
         }
         for (int x0 = 0; x0 < nxp; x0 += kWidth) {
           VFloat f[Q];
@@ -119,9 +167,16 @@ void step_rows(const StepArgs& a) {
           s.uy.store(vel_rows + std::size_t(nxp) + std::size_t(x0));
           s.uz.store(vel_rows + 2 * std::size_t(nxp) + std::size_t(x0));
         }
-        for (int c = 0; c < 3; ++c)
-          std::memcpy(a.velocity + std::size_t(c) * a.cells + api_row, vel_rows + std::size_t(c) * std::size_t(nxp),
-                      std::size_t(nx) * sizeof(float));
+        for (int c = 0; c < 3; ++c) {
+          float* out = a.velocity + std::size_t(c) * a.cells + api_row;
+          const float* in = vel_rows + std::size_t(c) * std::size_t(nxp);
+          if (nx == nxp && (reinterpret_cast<std::uintptr_t>(out) % (kWidth * sizeof(float))) == 0) {
+            // Rows a whole number of vectors long (128^3, ...): stream the velocity as well.
+            for (int x0 = 0; x0 < nx; x0 += kWidth) VFloat::load(in + x0).stream(out + x0);
+          } else {
+            std::memcpy(out, in, std::size_t(nx) * sizeof(float));
+          }
+        }
       }
     }
     store_fence();  // make this thread's non-temporal stores visible before the next step reads them
