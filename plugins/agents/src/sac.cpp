@@ -176,6 +176,7 @@ void Sac::build() {
   for (auto& t : critic2_.parameters()) cp.push_back(t);
   critic_opt_ = Adam(cp, p_.critic_lr);
   alpha_opt_ = Adam({log_alpha_}, p_.alpha_lr);
+  replay_ = ReplayBuffer();  // free the old buffer first: peak memory one buffer, not two
   replay_ = ReplayBuffer(static_cast<std::size_t>(p_.replay_size), static_cast<std::size_t>(obs_dim_),
                          static_cast<std::size_t>(act_dim_));
   total_steps_ = updates_ = episode_step_ = 0;

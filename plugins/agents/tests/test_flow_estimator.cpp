@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <iostream>
 #include <numbers>
 
 namespace fs = std::filesystem;
@@ -108,6 +109,7 @@ TEST(FlowEstimator, RecoversAKnownRelationFromASacCheckpoint) {
   FlowEstimator fce(p, rheo::Config("agent", {}), ctx);
   fce.reset(3);
   const auto m = fce.train_offline();
+  for (const auto& [k, v] : m) std::cout << "  " << k << " = " << v << "\n";
   // Noise floor: three velocity samples of sigma 0.005 per component -> ~0.003 m/s; the bounds
   // allow 3x that for fitting error. 0.01 m/s at speeds 0.1-0.3 m/s is at most ~6 degrees; the
   // mean angle error stays well under 4 degrees.
@@ -138,6 +140,7 @@ TEST(FlowEstimator, AngleSpeedOutputOnThePapersFlowSet) {
   FlowEstimator fce(test_params(FlowOutput::AngleSpeed), rheo::Config("agent", {}), ctx);
   fce.reset(4);
   const auto m = fce.train_on(replay);
+  for (const auto& [k, v] : m) std::cout << "  " << k << " = " << v << "\n";
   EXPECT_LT(m.at("heldout_speed_error_mps"), 0.01);
   EXPECT_LT(m.at("heldout_direction_error_deg"), 5.0);
 }

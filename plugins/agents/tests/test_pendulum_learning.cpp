@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <iostream>
+
 using namespace rheo::agents;
 
 TEST(SacPendulum, LearnsToSwingUpInFourThousandSteps) {
@@ -16,5 +18,7 @@ TEST(SacPendulum, LearnsToSwingUpInFourThousandSteps) {
   ASSERT_FALSE(curve.empty());
   EXPECT_GE(curve.back().eval_mean, -400.0) << "after " << curve.back().steps << " steps";
   EXPECT_EQ(sac.total_steps(), 4000);
-  EXPECT_EQ(sac.updates(), 4000 - 100 + 1);  // one update per step from the end of warm-up
+  // One update per step once warm-up (100) is over and the buffer holds a batch (256).
+  EXPECT_EQ(sac.updates(), 4000 - 256 + 1);
+  std::cout << "  eval return after 4000 steps: " << curve.back().eval_mean << " +- " << curve.back().eval_std << "\n";
 }
