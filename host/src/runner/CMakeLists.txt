@@ -11,7 +11,7 @@ target_link_libraries(rheo_runner PUBLIC rheo::api PRIVATE OpenMP::OpenMP_CXX)
 set_target_properties(rheo_runner PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(rheo_runner PRIVATE ${RHEO_WARNINGS})
 
-add_executable(rheo_runner_tests tests/test_environment.cpp)
+add_executable(rheo_runner_tests tests/test_environment.cpp tests/test_bench.cpp)
 # The tasks plugin folder is added after host/ (top-level order), so test for it by its folder:
 # target names resolve at generate time.
 set(RHEO_RUNNER_TESTS_WITH_TASKS OFF)
