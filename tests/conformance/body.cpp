@@ -3,6 +3,7 @@
 #include "conformance.hpp"
 
 #include <cmath>
+#include <map>
 #include <numbers>
 
 namespace rheo::conformance {
@@ -29,12 +30,19 @@ std::vector<double> flatten(const BodyState& s) {
 
 class BodyConformance : public ::testing::TestWithParam<std::string> {
  protected:
+  // One instance per plugin for the whole suite (bodies may take seconds to build their
+  // surface); every test starts with reset(seed), which is what makes sharing it sound.
   void SetUp() override {
-    std::string why;
-    const auto config = default_config(plugin(GetParam()), {}, why);
-    if (!config) GTEST_SKIP() << why;
-    body_ = plugin(GetParam()).make<Body>(*config, test_context());
-    ASSERT_NE(body_, nullptr);
+    static std::map<std::string, std::unique_ptr<Body>> instances;
+    auto& instance = instances[GetParam()];
+    if (!instance) {
+      std::string why;
+      const auto config = default_config(plugin(GetParam()), {}, why);
+      if (!config) GTEST_SKIP() << why;
+      instance = plugin(GetParam()).make<Body>(*config, test_context());
+      ASSERT_NE(instance, nullptr);
+    }
+    body_ = instance.get();
   }
 
   // Half the effort limit, alternating in sign along the body, and no hydrodynamic wrench.
@@ -53,7 +61,7 @@ class BodyConformance : public ::testing::TestWithParam<std::string> {
     return flatten(body_->state());
   }
 
-  std::unique_ptr<Body> body_;
+  Body* body_ = nullptr;
 };
 
 TEST_P(BodyConformance, SizesAreConsistent) {

@@ -167,24 +167,22 @@ TEST_P(AnyPlugin, UnknownKeyIsRejected) {
   }
 }
 
-// Construction from defaults (small grids for fluids), destruction, and construction again: a
-// factory leaves no global state behind that breaks a second instance.
+// Construction from defaults (small grids for fluids) and destruction. The kind's own suite
+// (which runs after this one) then constructs again: a factory must leave no global state
+// behind that breaks a second instance.
 TEST_P(AnyPlugin, ConstructsFromDefaultsAndDestroysCleanly) {
   const PluginInfo& p = plugin(GetParam());
   std::string why;
   const auto overrides = p.kind() == Kind::Fluid ? small_fluid_overrides(p) : std::vector<std::string>{};
   const auto config = default_config(p, overrides, why);
   if (!config) GTEST_SKIP() << why;
-  for (int round = 0; round < 2; ++round) {
-    SCOPED_TRACE("construction " + std::to_string(round + 1));
-    const Context context = test_context();
-    switch (p.kind()) {
-      case Kind::Fluid: EXPECT_NE(p.make<FluidSolver>(*config, context), nullptr); break;
-      case Kind::Coupler: EXPECT_NE(p.make<Coupler>(*config, context), nullptr); break;
-      case Kind::Body: EXPECT_NE(p.make<Body>(*config, context), nullptr); break;
-      case Kind::Task: EXPECT_NE(p.make<Task>(*config, context), nullptr); break;
-      case Kind::Agent: EXPECT_NE(p.make<Agent>(*config, context), nullptr); break;
-    }
+  const Context context = test_context();
+  switch (p.kind()) {
+    case Kind::Fluid: EXPECT_NE(p.make<FluidSolver>(*config, context), nullptr); break;
+    case Kind::Coupler: EXPECT_NE(p.make<Coupler>(*config, context), nullptr); break;
+    case Kind::Body: EXPECT_NE(p.make<Body>(*config, context), nullptr); break;
+    case Kind::Task: EXPECT_NE(p.make<Task>(*config, context), nullptr); break;
+    case Kind::Agent: EXPECT_NE(p.make<Agent>(*config, context), nullptr); break;
   }
 }
 
