@@ -152,6 +152,9 @@ RHEO_HD RHEO_LBM_INLINE Source stream_source(const BoxBoundary& b, int x, int y,
 // folded in IEEE arithmetic; selects can, since c is a compile-time constant after unrolling).
 
 RHEO_HD RHEO_LBM_INLINE float lattice_sqrt(float x) { return sqrtf(x); }
+// Exactly the x86 minps / maxps semantics, so SIMD backends match lane by lane.
+RHEO_HD RHEO_LBM_INLINE float lattice_min(float a, float b) { return a < b ? a : b; }
+RHEO_HD RHEO_LBM_INLINE float lattice_max(float a, float b) { return a > b ? a : b; }
 
 template <class T>
 RHEO_HD RHEO_LBM_INLINE T signed_term(int c, const T& v) {
@@ -235,8 +238,8 @@ RHEO_HD RHEO_LBM_INLINE T outflow_ghost_from_velocity(const BoxBoundary& b, int 
   const int p[3] = {x, y, z};
   for (int a = 0; a < 3; ++a) {
     const int s = p[a] - VS::c(i, a);
-    if (s < 0 && b.face[2 * a] == FaceKind::Outflow) u[a] = u[a] > T(0.0f) ? T(0.0f) : u[a];
-    if (s >= b.n[a] && b.face[2 * a + 1] == FaceKind::Outflow) u[a] = u[a] < T(0.0f) ? T(0.0f) : u[a];
+    if (s < 0 && b.face[2 * a] == FaceKind::Outflow) u[a] = lattice_min(u[a], T(0.0f));
+    if (s >= b.n[a] && b.face[2 * a + 1] == FaceKind::Outflow) u[a] = lattice_max(u[a], T(0.0f));
   }
   const T cu = c_dot<VS>(i, u[0], u[1], u[2]);
   return T(VS::w(i)) * (T(3.0f) * cu + T(4.5f) * cu * cu - T(1.5f) * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]));

@@ -14,10 +14,7 @@ namespace rheo::lbm::cpu {
 
 namespace {
 
-// Rank of a face rule for edges/corners: Wall > Inlet > Outflow (lattice.hpp, stream_source).
-inline int face_rank(FaceKind k) {
-  return k == FaceKind::Wall ? 3 : (k == FaceKind::Inlet ? 2 : (k == FaceKind::Outflow ? 1 : 0));
-}
+constexpr int kMaxRow = 4096 + kWidth;  // the schema's largest nx, padded
 
 // Incoming population i of cell (x, y, z) by the shared rule, for cells off the fast path.
 // own_u: the cell's outflow velocity (outflow_velocity()), computed on first use (own_u_valid).
@@ -69,16 +66,64 @@ void gather_row(const StepArgs& a, int y, int z, float* rows) {
     row_slow[i] = outside;
     any_slow = any_slow || outside;
     if (!outside) {
+      // Whole vectors, shifted by -c_x: the two end cells read one float outside the row (a
+      // neighbouring row's padding, or the grid's guard floats) and are fixed below.
       const float* s = a.src + std::size_t(i) * a.pop_stride +
-                       (std::size_t(sz) * std::size_t(ny) + std::size_t(sy)) * std::size_t(nxp);
-      const int x0 = cx > 0 ? 1 : 0, x1 = cx < 0 ? nx - 1 : nx;
-      std::memcpy(r + x0, s + (x0 - cx), std::size_t(x1 - x0) * sizeof(float));
+                       (std::size_t(sz) * std::size_t(ny) + std::size_t(sy)) * std::size_t(nxp) - cx;
+      for (int x0 = 0; x0 < nxp; x0 += kWidth) VFloat::loadu(s + x0).store(r + x0);
     }
     for (int x = nx; x < nxp; ++x) r[x] = 0.0f;  // padding lanes: rest state, never stored to the API fields
   }
-  // Cells off the fast path: the two row ends (x - c_x outside) and, in rows next to a y or z
-  // face, the populations coming from beyond it. One outflow velocity per cell at most.
-  auto fix_cell = [&](int x) {
+  // Rows next to a y or z face: populations from beyond it follow one rule along the whole row
+  // (the strongest of the faces crossed), applied with vector loops; the two end cells, where
+  // the x faces may add a stronger rule, go through the general per-cell rule below.
+  if (any_slow) {
+    bool need_u = false;
+    int kind[VS::Q];
+    for (int i = 0; i < VS::Q; ++i) {
+      if (!row_slow[i]) continue;
+      int sx, sy, sz;
+      // x = 1 is interior along x (nx >= 4), so this is the row's y/z rule.
+      kind[i] = int(stream_source(a.boundary, 1, y, z, 0, VS::c(i, 1), VS::c(i, 2), sx, sy, sz));
+      need_u = need_u || kind[i] == int(Source::Outflow);
+    }
+    alignas(64) float u_row[3][kMaxRow];
+    if (need_u) {
+      for (int x0 = 0; x0 < nxp; x0 += kWidth) {
+        VFloat own[VS::Q];
+        for (int j = 0; j < VS::Q; ++j) own[j] = VFloat::load(a.src + std::size_t(j) * a.pop_stride + own_row + std::size_t(x0));
+        VFloat u[3];
+        outflow_velocity<VS>(own, u);
+        for (int c = 0; c < 3; ++c) u[c].store(&u_row[c][x0]);
+      }
+    }
+    for (int i = 0; i < VS::Q; ++i) {
+      if (!row_slow[i]) continue;
+      float* r = rows + std::size_t(i) * std::size_t(nxp);
+      switch (Source(kind[i])) {
+        case Source::Wall: {
+          const float* o = a.src + std::size_t(opposite(i)) * a.pop_stride + own_row;
+          for (int x0 = 0; x0 < nxp; x0 += kWidth) VFloat::load(o + x0).store(r + x0);
+          break;
+        }
+        case Source::Inlet:
+          for (int x = 0; x < nxp; ++x) r[x] = a.inlet[i];
+          break;
+        case Source::Outflow:
+          for (int x0 = 0; x0 < nxp; x0 += kWidth) {
+            const VFloat u[3] = {VFloat::load(&u_row[0][x0]), VFloat::load(&u_row[1][x0]), VFloat::load(&u_row[2][x0])};
+            // x = 1: interior along x, so only the y/z faces clip (the ends are redone below).
+            outflow_ghost_from_velocity<VS>(a.boundary, 1, y, z, i, u).store(r + x0);
+          }
+          break;
+        case Source::Cell:
+          break;  // not reached: row_slow means the source row is outside
+      }
+      for (int x = nx; x < nxp; ++x) r[x] = 0.0f;
+    }
+  }
+  // The two end cells: the general rule for every population crossing a face there.
+  for (int x : {0, nx - 1}) {
     float own_u[3];
     bool own_u_valid = false;
     for (int i = 0; i < VS::Q; ++i) {
@@ -87,12 +132,6 @@ void gather_row(const StepArgs& a, int y, int z, float* rows) {
       if (row_slow[i] || end)
         rows[std::size_t(i) * std::size_t(nxp) + std::size_t(x)] = incoming<VS>(a, i, x, y, z, own_row, own_u, own_u_valid);
     }
-  };
-  if (any_slow) {
-    for (int x = 0; x < nx; ++x) fix_cell(x);
-  } else {
-    fix_cell(0);
-    if (nx > 1) fix_cell(nx - 1);
   }
 }
 

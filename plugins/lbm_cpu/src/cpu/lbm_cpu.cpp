@@ -21,6 +21,7 @@ namespace rheo::lbm {
 
 namespace {
 constexpr std::size_t kMinCellsPerExtraThread = 32768;
+constexpr std::size_t kGuard = 64;  // floats (one aligned vector block) around each population grid
 }  // namespace
 
 // 64-byte aligned float storage (one cache line, one AVX-512 vector).
@@ -52,7 +53,13 @@ LbmCpu::LbmCpu(const LbmParams& params, const Context& context)
   nxp_ = ((params_.cells[0] + cpu::kWidth - 1) / cpu::kWidth) * cpu::kWidth;
   pop_stride_ = std::size_t(nxp_) * std::size_t(params_.cells[1]) * std::size_t(params_.cells[2]);
   const std::size_t cells = grid_.cells();
-  for (auto& b : pops_) b = std::make_unique<Buffer>(pop_stride_ * std::size_t(q_));
+  // Population grids with kGuard floats before and after: the row gather reads whole vectors
+  // shifted by one cell, so the first and last rows touch one float beyond the grid.
+  for (auto& b : pops_) b = std::make_unique<Buffer>(pop_stride_ * std::size_t(q_) + 2 * kGuard);
+  for (auto& b : pops_) {
+    std::memset(b->data, 0, kGuard * sizeof(float));
+    std::memset(b->data + kGuard + pop_stride_ * std::size_t(q_), 0, kGuard * sizeof(float));
+  }
   velocity_ = std::make_unique<Buffer>(3 * cells);
   density_ = std::make_unique<Buffer>(cells);
   force_ = std::make_unique<Buffer>(3 * cells);
@@ -86,8 +93,8 @@ void LbmCpu::reset(std::uint64_t /*seed: the fluid's initial state is determinis
   const auto u = inflow_lattice_velocity(params_, flow_);
   const std::size_t cells = grid_.cells();
   const int q = q_;
-  float* f = pops_[0]->data;
-  float* g = pops_[1]->data;
+  float* f = pops_[0]->data + kGuard;
+  float* g = pops_[1]->data + kGuard;
   const std::size_t stride = pop_stride_;
   const float* eq = inlet_;
   // Parallel first touch: each thread owns the pages it will stream.
@@ -161,8 +168,8 @@ void dispatch(const LbmParams& p, bool force, const cpu::StepArgs& a) {
 
 void LbmCpu::step() {
   cpu::StepArgs a;
-  a.src = pops_[current_]->data;
-  a.dst = pops_[1 - current_]->data;
+  a.src = pops_[current_]->data + kGuard;
+  a.dst = pops_[1 - current_]->data + kGuard;
   a.pop_stride = pop_stride_;
   a.nx = grid_.nx;
   a.ny = grid_.ny;
@@ -190,9 +197,9 @@ bool LbmCpu::set_equilibrium(const float* density, const float* velocity) {
   reset(0);
   const std::size_t cells = grid_.cells();
   if (q_ == 27)
-    fill_equilibrium<D3Q27>(pops_[current_]->data, pop_stride_, grid_.nx, grid_.ny, grid_.nz, nxp_, density, velocity, threads_);
+    fill_equilibrium<D3Q27>(pops_[current_]->data + kGuard, pop_stride_, grid_.nx, grid_.ny, grid_.nz, nxp_, density, velocity, threads_);
   else
-    fill_equilibrium<D3Q19>(pops_[current_]->data, pop_stride_, grid_.nx, grid_.ny, grid_.nz, nxp_, density, velocity, threads_);
+    fill_equilibrium<D3Q19>(pops_[current_]->data + kGuard, pop_stride_, grid_.nx, grid_.ny, grid_.nz, nxp_, density, velocity, threads_);
   std::memcpy(velocity_->data, velocity, 3 * cells * sizeof(float));
   density_valid_ = false;
   return true;
@@ -204,7 +211,7 @@ FieldView LbmCpu::velocity() {
 
 void LbmCpu::compute_density() {
   if (density_valid_) return;
-  const float* f = pops_[current_]->data;
+  const float* f = pops_[current_]->data + kGuard;
   float* rho = density_->data;
   const int nx = grid_.nx, ny = grid_.ny, nz = grid_.nz, nxp = nxp_, q = q_;
   const std::size_t stride = pop_stride_;
@@ -239,7 +246,7 @@ void LbmCpu::clear_force() {
 
 float LbmCpu::population(int i, int x, int y, int z) const {
   const std::size_t k = (std::size_t(z) * std::size_t(grid_.ny) + std::size_t(y)) * std::size_t(nxp_) + std::size_t(x);
-  return pops_[current_]->data[std::size_t(i) * pop_stride_ + k];
+  return (pops_[current_]->data + kGuard)[std::size_t(i) * pop_stride_ + k];
 }
 
 double LbmCpu::total_mass() const {
@@ -295,8 +302,8 @@ BenchInfo LbmCpu::bench_info() {
   // chunk with memcpy (glibc uses non-temporal stores at this size: the best copy this machine
   // does). Best of 5, read + write counted.
   const std::size_t n = pop_stride_ * std::size_t(q_);
-  const float* src = pops_[current_]->data;
-  float* dst = pops_[1 - current_]->data;
+  const float* src = pops_[current_]->data + kGuard;
+  float* dst = pops_[1 - current_]->data + kGuard;
   double best = 0;
   for (int rep = 0; rep < 5; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();

@@ -30,6 +30,11 @@ struct VFloat {
     std::memcpy(&r.v, __builtin_assume_aligned(p, kWidth * sizeof(float)), sizeof r.v);
     return r;
   }
+  static VFloat loadu(const float* p) {  // any alignment
+    VFloat r;
+    std::memcpy(&r.v, p, sizeof r.v);
+    return r;
+  }
   void store(float* p) const { std::memcpy(__builtin_assume_aligned(p, kWidth * sizeof(float)), &v, sizeof v); }
   // Non-temporal store: the destination grid is not read again before it leaves the cache, so
   // writing around the cache saves the read-for-ownership transfer (REFERENCES.md section 6).
@@ -59,6 +64,26 @@ inline VFloat lattice_sqrt(VFloat a) {
   return VFloat((VFloat::Raw)(_mm256_sqrt_ps((__m256)(a.v))));
 #else
   return VFloat((VFloat::Raw)(_mm_sqrt_ps((__m128)(a.v))));
+#endif
+}
+
+// minps / maxps: (a < b) ? a : b and (a > b) ? a : b per lane, as lattice_min / lattice_max.
+inline VFloat lattice_min(VFloat a, VFloat b) {
+#if defined(__AVX512F__)
+  return VFloat((VFloat::Raw)_mm512_min_ps((__m512)a.v, (__m512)b.v));
+#elif defined(__AVX__)
+  return VFloat((VFloat::Raw)_mm256_min_ps((__m256)a.v, (__m256)b.v));
+#else
+  return VFloat((VFloat::Raw)_mm_min_ps((__m128)a.v, (__m128)b.v));
+#endif
+}
+inline VFloat lattice_max(VFloat a, VFloat b) {
+#if defined(__AVX512F__)
+  return VFloat((VFloat::Raw)_mm512_max_ps((__m512)a.v, (__m512)b.v));
+#elif defined(__AVX__)
+  return VFloat((VFloat::Raw)_mm256_max_ps((__m256)a.v, (__m256)b.v));
+#else
+  return VFloat((VFloat::Raw)_mm_max_ps((__m128)a.v, (__m128)b.v));
 #endif
 }
 
