@@ -29,9 +29,18 @@ kill -KILL "$pid"
 wait "$pid" 2>/dev/null || true
 echo "killed after $(train_episodes "$work/killed") training episodes"
 
+# The first training episode was checkpointed before the kill: a real resume keeps its row (its
+# wall_time differs from run to run), a restart from scratch would rewrite it.
+head -n 2 "$work/killed/episodes.csv" > "$work/before_resume.csv"
+
 "$rheo" run --resume "$work/killed" --plugin-path "$plugins" --quiet
 
 status=0
+if ! cmp -s "$work/before_resume.csv" <(head -n 2 "$work/killed/episodes.csv"); then
+  echo "FAIL: episodes written before the kill were rewritten: the run restarted instead of resuming"
+  status=1
+fi
+
 for f in learning_curve.csv agent_metrics.csv; do
   if cmp -s "$work/full/$f" "$work/killed/$f"; then
     echo "ok: $f identical ($(wc -l < "$work/full/$f") lines)"
