@@ -124,7 +124,7 @@ void gather_row(const StepArgs& a, int y, int z, float* rows) {
   }
   // The two end cells: the general rule for every population crossing a face there.
   for (int x : {0, nx - 1}) {
-    float own_u[3];
+    float own_u[3] = {0.0f, 0.0f, 0.0f};
     bool own_u_valid = false;
     for (int i = 0; i < VS::Q; ++i) {
       const int cx = VS::c(i, 0);

@@ -70,7 +70,7 @@ inline VFloat lattice_sqrt(VFloat a) {
 // minps / maxps: (a < b) ? a : b and (a > b) ? a : b per lane, as lattice_min / lattice_max.
 inline VFloat lattice_min(VFloat a, VFloat b) {
 #if defined(__AVX512F__)
-  return VFloat((VFloat::Raw)_mm512_min_ps((__m512)a.v, (__m512)b.v));
+  return VFloat((VFloat::Raw)_mm512_mask_min_ps((__m512)a.v, __mmask16(0xFFFF), (__m512)a.v, (__m512)b.v));
 #elif defined(__AVX__)
   return VFloat((VFloat::Raw)_mm256_min_ps((__m256)a.v, (__m256)b.v));
 #else
@@ -79,7 +79,7 @@ inline VFloat lattice_min(VFloat a, VFloat b) {
 }
 inline VFloat lattice_max(VFloat a, VFloat b) {
 #if defined(__AVX512F__)
-  return VFloat((VFloat::Raw)_mm512_max_ps((__m512)a.v, (__m512)b.v));
+  return VFloat((VFloat::Raw)_mm512_mask_max_ps((__m512)a.v, __mmask16(0xFFFF), (__m512)a.v, (__m512)b.v));
 #elif defined(__AVX__)
   return VFloat((VFloat::Raw)_mm256_max_ps((__m256)a.v, (__m256)b.v));
 #else
