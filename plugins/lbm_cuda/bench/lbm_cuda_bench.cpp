@@ -38,24 +38,27 @@ class StderrLogger : public rheo::Logger {
 
 std::vector<Case> all_cases() {
   const std::vector<std::int64_t> big{256, 256, 256}, paper{200, 200, 50};
-  const Overrides fp16{{"precision", std::string("fp16")}};
-  const Overrides q27{{"velocity_set", std::string("D3Q27")}};
-  // BGK at a viscosity it is stable at, for comparison with FluidX3D's SRT figures.
+  const std::pair<std::string, Value> fp16{"precision", std::string("fp16")};
+  const std::pair<std::string, Value> q27{"velocity_set", std::string("D3Q27")};
+  const std::pair<std::string, Value> reg{"collision", std::string("regularized")};
+  // Plain BGK without LES at a viscosity it is stable at: FluidX3D's SRT figures are for this.
   const Overrides bgk{{"collision", std::string("bgk")}, {"les", std::string("none")}, {"viscosity", 1e-3}};
+  // "les": the shared schema's default model (BGK + Smagorinsky, absorbing layer at open faces).
   return {
       {"d3q19_fp32_les_256", big, {}, false, false},
       {"d3q19_fp32_les_force_256", big, {}, true, false},
-      {"d3q19_fp16_les_256", big, fp16, false, false},
-      {"d3q27_fp32_les_256", big, q27, false, false},
+      {"d3q19_fp16_les_256", big, {fp16}, false, false},
+      {"d3q27_fp32_les_256", big, {q27}, false, false},
       {"d3q19_fp32_bgk_256", big, bgk, false, false},
+      {"d3q19_fp32_reg_les_256", big, {reg}, false, false},
       {"d3q19_fp32_les_paper", paper, {}, false, false},
       {"d3q19_fp32_les_force_paper", paper, {}, true, false},
       {"d3q19_fp32_les_force_fields_paper", paper, {}, true, true},
-      {"d3q19_fp16_les_paper", paper, fp16, false, false},
-      {"d3q19_fp16_les_force_fields_paper", paper, fp16, true, true},
-      {"d3q27_fp32_les_paper", paper, q27, false, false},
+      {"d3q19_fp16_les_paper", paper, {fp16}, false, false},
+      {"d3q19_fp16_les_force_fields_paper", paper, {fp16}, true, true},
+      {"d3q27_fp32_les_paper", paper, {q27}, false, false},
       {"d3q19_fp32_les_force_fields_256", big, {}, true, true},
-      {"d3q27_fp16_les_256", big, {{"velocity_set", std::string("D3Q27")}, {"precision", std::string("fp16")}}, false, false},
+      {"d3q27_fp16_les_256", big, {q27, fp16}, false, false},
   };
 }
 

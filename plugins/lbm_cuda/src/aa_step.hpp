@@ -18,10 +18,12 @@
 // Step from N (in place): thread x reads (x, i) = f*_i(x - c_i), collides, writes f*_i(x) to
 //   (x, opp(i)).
 // Boundaries. A direction i whose source x - c_i is outside (a non-periodic face) has no cell
-// to read; the rule value of lattice.hpp (Wall: own f*_opp(i), Outflow: own f*_i, Inlet: the
-// inflow equilibrium) is what the step must see. Location (x, i) is the one no neighbour reads or
+// to read; the rule value of lattice.hpp (Wall: own f*_opp(i), Outflow: outflow_ghost() of the
+// own f*, Inlet: the inflow equilibrium) is what the step must see. Location (x, i) is the one no neighbour reads or
 // writes in either layout (its partner cell x - c_i does not exist), so each step stores the rule
 // value there and the next step reads it from there: the whole boundary stays local to the cell.
+// (The outflow value, outflow_ghost(), needs all Q post-collision populations of the cell: the
+// step has them in registers right after collide().)
 // Inlet values are never read back: they are the per-step constant `inlet[i]`, so set_flow()
 // takes effect at the very next step, as in lbm_cpu.
 //
@@ -97,6 +99,25 @@ RHEO_HD RHEO_LBM_INLINE void find_sources(const lbm::BoxBoundary& box, int x, in
   }
 }
 
+// ghost[i] = outflow_ghost() of the post-collision populations fstar for every direction whose
+// source lies beyond an outflow face (what lbm_cpu computes from the stored f* at the next
+// step); other entries are left 0. Interior cells skip it with one uniform branch.
+template <class VS>
+RHEO_HD RHEO_LBM_INLINE void outflow_values(const lbm::BoxBoundary& box, int x, int y, int z,
+                                            const CellSources<VS>& src, const float fstar[VS::Q],
+                                            float ghost[VS::Q]) {
+  bool any = false;
+  RHEO_UNROLL
+  for (int i = 0; i < VS::Q; ++i) {
+    ghost[i] = 0.0f;
+    any = any || src.kind[i] == lbm::Source::Outflow;
+  }
+  if (!any) return;
+  RHEO_UNROLL
+  for (int i = 0; i < VS::Q; ++i)
+    if (src.kind[i] == lbm::Source::Outflow) ghost[i] = lbm::outflow_ghost<VS, float>(box, x, y, z, i, fstar);
+}
+
 // The update of one cell. PULL: the state is in layout O (an even number of steps done), else N.
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 RHEO_HD RHEO_LBM_INLINE void update_cell(const StepArgs<S>& a, unsigned cell) {
@@ -132,7 +153,9 @@ RHEO_HD RHEO_LBM_INLINE void update_cell(const StepArgs<S>& a, unsigned cell) {
     fz = a.force[2 * n + cell];
   }
 
-  const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision);
+  // The absorbing layer at open faces: extra relaxation time from the cell's position.
+  const float tau_extra = lbm::sponge_tau_increment(a.box, a.collision, x, y, z);
+  const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
 
   bool boundary = false;
   RHEO_UNROLL
@@ -145,11 +168,14 @@ RHEO_HD RHEO_LBM_INLINE void update_cell(const StepArgs<S>& a, unsigned cell) {
   }
 
   // Scatter. The value for the own slot i of a boundary direction is the rule value the next
-  // step must read: Outflow -> f*_i, Wall -> f*_opp(i) (Inlet: anything; it is never read).
+  // step must read: Outflow -> outflow_ghost() of this cell's post-collision populations,
+  // Wall -> f*_opp(i) (Inlet: anything; it is never read).
+  float ghost[Q];
+  outflow_values<VS>(a.box, x, y, z, src, f, ghost);
   RHEO_UNROLL
   for (int i = 0; i < Q; ++i) {
     const int o = lbm::opposite(i);
-    const float own_slot_value = src.kind[i] == lbm::Source::Outflow ? f[i] : f[o];
+    const float own_slot_value = src.kind[i] == lbm::Source::Outflow ? ghost[i] : f[o];
     if (PULL) {
       // f*_i(x) goes to (x + c_i, i): x + c_i is the source of direction opp(i).
       if (src.kind[o] == lbm::Source::Cell) St::store(a.f + std::size_t(i) * n + src.index[o], f[i]);
@@ -173,9 +199,11 @@ RHEO_HD RHEO_LBM_INLINE void init_cell(const StepArgs<S>& a, unsigned cell, cons
   const int z = int(row / ny);
   CellSources<VS> src;
   find_sources<VS>(a.box, x, y, z, src);
+  float ghost[VS::Q];
+  outflow_values<VS>(a.box, x, y, z, src, feq, ghost);
   RHEO_UNROLL
   for (int i = 0; i < VS::Q; ++i) {
-    const float v = src.kind[i] == lbm::Source::Outflow ? feq[i] : feq[lbm::opposite(i)];
+    const float v = src.kind[i] == lbm::Source::Outflow ? ghost[i] : feq[lbm::opposite(i)];
     Storage<S>::store(a.f + std::size_t(i) * n + cell, v);
   }
 }

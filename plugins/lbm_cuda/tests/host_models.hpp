@@ -53,7 +53,12 @@ class PullReference {
               case lbm::Source::Cell: f[i] = a_[std::size_t(i) * n_ + s_.index(sx, sy, sz)]; break;
               case lbm::Source::Wall: f[i] = a_[std::size_t(lbm::opposite(i)) * n_ + c]; break;
               case lbm::Source::Inlet: f[i] = inlet[std::size_t(i)]; break;
-              case lbm::Source::Outflow: f[i] = a_[std::size_t(i) * n_ + c]; break;
+              case lbm::Source::Outflow: {
+                float own[VS::Q];
+                for (int j = 0; j < VS::Q; ++j) own[j] = a_[std::size_t(j) * n_ + c];
+                f[i] = lbm::outflow_ghost<VS, float>(s_.box, x, y, z, i, own);
+                break;
+              }
             }
           }
           float fx = 0, fy = 0, fz = 0;
@@ -62,7 +67,8 @@ class PullReference {
             fy = s_.force[n_ + c];
             fz = s_.force[2 * n_ + c];
           }
-          const auto st = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, s_.collision);
+          const float tau_extra = lbm::sponge_tau_increment(s_.box, s_.collision, x, y, z);
+          const auto st = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, s_.collision, tau_extra);
           for (int i = 0; i < VS::Q; ++i) b_[std::size_t(i) * n_ + c] = f[i];
           u_[c] = st.ux;
           u_[n_ + c] = st.uy;

@@ -49,6 +49,9 @@ LatticeSetup make_setup(const BoxCase& b, float tau, float smagorinsky_c, bool f
   for (int f = 0; f < 6; ++f) s.box.face[f] = b.face[f];
   for (int a = 0; a < 3; ++a) s.inflow[a] = b.inflow[a];
   s.collision = lbm::make_collision_params(tau, 3.0f / 16.0f, smagorinsky_c);
+  // lbm_cpu's absorbing layer at the open faces, shortened to fit the small boxes.
+  s.collision.sponge_cells = 3;
+  s.collision.sponge_tau = 0.05f;
   if (force) {
     // A random force density of the size the coupler spreads (1e-4 lattice units): it drives
     // shear everywhere, so LES, walls and outflow all see non-equilibrium populations.
