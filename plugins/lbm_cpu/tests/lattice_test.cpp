@@ -116,3 +116,34 @@ TEST(Lattice, StreamSourceRules) {
   EXPECT_EQ(stream_source(b, 0, 3, 0, 1, 0, 1, sx, sy, sz), Source::Wall);  // wall beats inlet
   EXPECT_EQ(stream_source(b, 0, 3, 3, 1, 0, -1, sx, sy, sz), Source::Inlet); // inlet beats outflow
 }
+
+TEST(Lattice, SpongeOnlyNearOpenFaces) {
+  BoxBoundary b{{32, 32, 16}, {FaceKind::Inlet, FaceKind::Outflow, FaceKind::Periodic, FaceKind::Periodic,
+                               FaceKind::Wall, FaceKind::Wall}};
+  CollisionParams p = make_collision_params(0.5f, 0.1875f, 0.1f);
+  p.sponge_cells = 8;
+  p.sponge_tau = 0.05f;
+  EXPECT_FLOAT_EQ(sponge_tau_increment(b, p, 0, 16, 8), 0.05f);   // on the inlet face
+  EXPECT_FLOAT_EQ(sponge_tau_increment(b, p, 31, 16, 8), 0.05f);  // on the outflow face
+  // d = 4 of 8: (1 - 4/8)^2 = 1/4 of the full increase.
+  EXPECT_FLOAT_EQ(sponge_tau_increment(b, p, 4, 16, 8), 0.0125f);
+  EXPECT_FLOAT_EQ(sponge_tau_increment(b, p, 8, 16, 8), 0.0f);    // 8 cells in: none
+  EXPECT_FLOAT_EQ(sponge_tau_increment(b, p, 16, 0, 0), 0.0f);    // periodic and wall faces: none
+  p.sponge_cells = 0;
+  EXPECT_FLOAT_EQ(sponge_tau_increment(b, p, 0, 16, 8), 0.0f);
+}
+
+TEST(Lattice, OutflowGhostIsAmbientEquilibriumWithoutBackflow) {
+  BoxBoundary b{{8, 8, 8}, {FaceKind::Inlet, FaceKind::Outflow, FaceKind::Outflow, FaceKind::Outflow,
+                            FaceKind::Outflow, FaceKind::Outflow}};
+  // Own state: rho 1.01, moving +x (out through x_max) and -y (out through y_min).
+  float own[19];
+  equilibrium<D3Q19>(0.01f, 0.05f, -0.02f, 0.0f, own);
+  // Cell on x_max, population -x (from beyond x_max): ghost at rho 1, own velocity (outward: kept).
+  float feq[19];
+  equilibrium<D3Q19>(0.0f, 0.05f, -0.02f, 0.0f, feq);
+  EXPECT_NEAR(outflow_ghost<D3Q19>(b, 7, 4, 4, 2, own), feq[2], 1e-7);
+  // A cell on y_max moving -y (into the box through y_max) gets u_y clipped to 0 there.
+  equilibrium<D3Q19>(0.0f, 0.05f, 0.0f, 0.0f, feq);
+  EXPECT_NEAR(outflow_ghost<D3Q19>(b, 4, 7, 4, 4, own), feq[4], 1e-7);  // i = 4: c = (0, -1, 0)
+}
