@@ -305,7 +305,9 @@ int main(int argc, char** argv) {
     return kExitError;
   } catch (const rheo::Error& e) {
     const std::string what = e.what();
-    std::cerr << (what.starts_with("error:") ? "" : "error: ") << what << "\n";
+    // Messages that already carry a location ("FILE:LINE:COL: error: ...") are printed as they are.
+    const bool located = what.starts_with("error:") || what.find(": error: ") != std::string::npos;
+    std::cerr << (located ? "" : "error: ") << what << "\n";
     return kExitError;
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
