@@ -71,6 +71,11 @@ void gather_row(const StepArgs& a, int y, int z, float* rows) {
       const float* s = a.src + std::size_t(i) * a.pop_stride +
                        (std::size_t(sz) * std::size_t(ny) + std::size_t(sy)) * std::size_t(nxp) - cx;
       for (int x0 = 0; x0 < nxp; x0 += kWidth) VFloat::loadu(s + x0).store(r + x0);
+      // The same source row two rows ahead (the next rows this thread gathers), into L2.
+      if (y + 2 < ny) {
+        const float* ahead = s + 2 * std::size_t(nxp);
+        for (int x0 = 0; x0 < nxp; x0 += kWidth) __builtin_prefetch(ahead + x0, 0, 2);
+      }
     }
     for (int x = nx; x < nxp; ++x) r[x] = 0.0f;  // padding lanes: rest state, never stored to the API fields
   }
