@@ -64,3 +64,14 @@ if(TARGET rheo AND TARGET rheo_tasks_core)
                    ${CMAKE_CURRENT_BINARY_DIR}/resume_test)
   set_tests_properties(agents.resume_after_sigkill PROPERTIES LABELS validation TIMEOUT 600)
 endif()
+
+# The paper's three stages end to end on a coarse CPU grid with the real fluid, coupler and fish.
+if(TARGET rheo AND TARGET rheo_plugin_lbm_cpu AND TARGET rheo_plugin_ibm AND TARGET rheo_plugin_fish_body
+   AND TARGET rheo_plugin_tasks)
+  add_test(NAME agents.ats_pipeline
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/ats_pipeline.sh $<TARGET_FILE:rheo> ${RHEO_PLUGIN_BUILD_DIR}
+                   ${CMAKE_CURRENT_SOURCE_DIR}/tests/scenes ${CMAKE_CURRENT_BINARY_DIR}/ats_pipeline)
+  set_tests_properties(agents.ats_pipeline PROPERTIES LABELS validation TIMEOUT 900)
+else()
+  message(STATUS "agents: agents.ats_pipeline needs rheo, lbm_cpu, ibm, fish_body and tasks in RHEO_PLUGINS")
+endif()
