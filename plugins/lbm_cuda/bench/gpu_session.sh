@@ -33,6 +33,7 @@ timeout 240 "$build/plugins/lbm_cuda/bench/lbm_cuda_bench" --steps "$steps" --bl
 echo "bench rc=$?"; cat "$out/bench.txt"
 
 # The host executable and the CPU plugin, for `rheo bench fluid` (its failure does not stop the rest).
+[[ -n "${SKIP_HOST:-}" ]] && exit 0
 timeout 200 cmake --build "$build" -j "$(nproc)" --target rheo rheo_plugin_lbm_cpu rheo-conformance lbm_cuda_gpu_guard > "$out/build_host.log" 2>&1 || echo "host build failed (see build_host.log)"
 (cd "$build" && timeout 60 ctest -R 'conformance\.lbm_c' --output-on-failure 2>&1 | tail -15)
 rheo="$build/host/rheo"
