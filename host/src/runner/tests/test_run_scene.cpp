@@ -15,6 +15,8 @@
 #include <random>
 #include <sstream>
 
+#include <unistd.h>
+
 namespace fs = std::filesystem;
 
 namespace rheo::host {
@@ -124,10 +126,23 @@ struct TestScene {
   }
 };
 
+// Run directories below the system temp folder, removed when the test program ends.
+std::vector<fs::path>& made_dirs() {
+  static std::vector<fs::path> dirs;
+  return dirs;
+}
+struct RemoveRunDirs : ::testing::Environment {
+  void TearDown() override {
+    for (const auto& d : made_dirs()) fs::remove_all(d);
+  }
+};
+const auto* const kRemoveRunDirs = ::testing::AddGlobalTestEnvironment(new RemoveRunDirs);
+
 fs::path fresh_dir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / ("rheo-runner-test-" + std::to_string(::getpid()) + "-" + name);
   fs::remove_all(d);
   fs::create_directories(d);
+  made_dirs().push_back(d);
   return d;
 }
 
