@@ -20,17 +20,18 @@ struct SwimResult {
 };
 
 inline SwimResult swim(double frequency, std::vector<std::int64_t> cells, int markers, double seconds, bool verbose = true,
-                       Backend backend = Backend::Cpu, int threads = 2) {
+                       Backend backend = Backend::Cpu, int threads = 2, double kp = 0.3, double joint_damping = 0.005,
+                       const std::map<std::string, Value>& coupler = {}, double amplitude = 1.0) {
   Scene s;
   s.fluid = make_fluid({{"cells", cells}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}}, threads, backend);
   const double x0 = s.fluid->grid().origin[0] + 0.25 * double(cells[0]) * 0.02 + 0.32;
   auto fish = std::make_unique<fish::FishBody>(
       rheo::test::make_config(fish::fish_body_schema(), "body",
-                              {{"markers", std::int64_t(markers)}, {"position", std::vector<double>{x0, 0.0, 0.0}}}),
+                              {{"markers", std::int64_t(markers)}, {"position", std::vector<double>{x0, 0.0, 0.0}}, {"joint_damping", joint_damping}}),
       Context{});
   fish::FishBody* body = fish.get();
   s.bodies.push_back(std::move(fish));
-  s.coupler = make_coupler({}, threads);
+  s.coupler = make_coupler(coupler, threads);
   attach(s);
   s.fluid->set_flow(Flow{0, 0});
   s.fluid->reset(1);
@@ -42,6 +43,12 @@ inline SwimResult swim(double frequency, std::vector<std::int64_t> cells, int ma
 
   tasks::gait::GaitParams gp;
   gp.frequency = frequency;
+  // The PD torque is held over each 4 ms step (the torque interface); a held damping term
+  // kd (v* - v) is unstable on the light tail links (kd dt / I ~ 5 at the gait's default 0.05), so
+  // the damping lives in the body (joint_damping, evaluated inside its RK4) and the PD is P-only.
+  gp.kp = kp;
+  gp.kd = 0.0;
+  gp.amplitude_scale = amplitude;
   const auto joints = body->joint_arclengths();
   const auto effort = body->effort_limits();
   const int steps = int(seconds / 0.004 + 0.5), window = int(1.0 / 0.004 + 0.5);
@@ -59,7 +66,7 @@ inline SwimResult swim(double frequency, std::vector<std::int64_t> cells, int ma
       ymin = std::min(ymin, m.y[tail]);
       ymax = std::max(ymax, m.y[tail]);
     }
-    if (verbose && i % 125 == 0)
+    if (verbose && i % 50 == 0)
       std::printf("  f=%.1f t=%.2f x=%.4f vx=%.4f heading=%.3f\n", frequency, t, body->state().root.position.x(),
                   body->state().root.velocity.x(), body->state().heading);
   }

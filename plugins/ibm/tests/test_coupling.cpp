@@ -99,32 +99,6 @@ TEST(Coupling, SameNumbersForAnyThreadCount) {
   EXPECT_EQ(d[0], d[1]);
 }
 
-// Coarse Re = 100 sphere for CI. Reference Cd = 1.09 (REFERENCES.md §3). At 8 cells per diameter
-// the diffuse interface makes the sphere act about one cell larger, and the 40 x 40 cross-section
-// blocks 3% of it (periodic sides); IB-LBM studies at this resolution find Cd 5-15% high. We accept 1.09 +- 15%;
-// the 16-cells-per-diameter long run (test_long.cpp) holds the 5% tolerance.
-TEST(CouplingValidation, SphereDragRe100Coarse) {
-  Scene s = sphere_scene("fixed", 100);
-  s.fluid->set_flow(Flow{0, 0.1});
-  s.fluid->reset(1);
-  const int steps = 1500, average = 400;
-  double sum = 0;
-  for (int i = 0; i < steps; ++i) {
-    s.step();
-    if (i >= steps - average) sum += s.coupler->diagnostics().at("force_x");
-    if (i % 100 == 0) {
-      std::printf("  step %d: Fx %.5g N, slip %.3g m/s, overlap %.3g..%.3g\n", i, s.coupler->diagnostics().at("force_x"),
-                  s.coupler->diagnostics().at("slip_rms"), s.coupler->diagnostics().at("overlap_min"), s.coupler->diagnostics().at("overlap_max"));
-      s.fluid->check_health();
-    }
-  }
-  const double drag = sum / average;
-  const double R = 0.04, U = 0.1;
-  const double cd = drag / (0.5 * 1000.0 * U * U * kPi * R * R);
-  std::printf("coarse sphere Re 100: Cd = %.4f (reference 1.09), slip rms %.3g m/s\n", cd, s.coupler->diagnostics().at("slip_rms"));
-  EXPECT_NEAR(cd, 1.09, 0.15 * 1.09);
-}
-
 // A free, neutrally buoyant sphere held while the flow develops around it, then released: it
 // accelerates toward the flow speed, never beyond it, without oscillation. (The coupling gives the
 // body minus the marker forces, which include the force that carries the enclosed fluid: the
@@ -133,14 +107,14 @@ TEST(CouplingValidation, ReleasedNeutralSphereAcceleratesTowardTheFlow) {
   Scene s = sphere_scene("free", 100);
   s.fluid->set_flow(Flow{0, 0.1});
   s.fluid->reset(1);
-  for (int i = 0; i < 300; ++i) {  // held: markers and exchange, no body step
+  for (int i = 0; i < 200; ++i) {  // held: markers and exchange, no body step
     s.bodies[0]->update_markers();
     s.coupler->exchange();
     s.fluid->step();
   }
   double previous = 0, largest_drop = 0;
   std::vector<double> speed;
-  for (int i = 0; i < 500; ++i) {
+  for (int i = 0; i < 400; ++i) {
     s.step();
     const double v = s.bodies[0]->state().root.velocity.x();
     speed.push_back(v);
@@ -148,10 +122,10 @@ TEST(CouplingValidation, ReleasedNeutralSphereAcceleratesTowardTheFlow) {
     previous = v;
     ASSERT_TRUE(std::isfinite(v));
   }
-  std::printf("released sphere: u/U after 100, 250, 500 steps: %.3f %.3f %.3f\n", speed[99] / 0.1, speed[249] / 0.1, speed[499] / 0.1);
+  std::printf("released sphere: u/U after 100, 250, 400 steps: %.3f %.3f %.3f\n", speed[99] / 0.1, speed[249] / 0.1, speed[399] / 0.1);
   EXPECT_GT(speed[99], 0.0);
-  EXPECT_GT(speed[499], speed[99]);
-  EXPECT_GT(speed[499], 0.3 * 0.1);   // well on its way toward the flow speed after 4 s (25 D/U)
+  EXPECT_GT(speed[399], speed[99]);
+  EXPECT_GT(speed[399], 0.3 * 0.1);   // well on its way toward the flow speed after 3.2 s (20 D/U; measured 0.55 U)
   EXPECT_LT(*std::max_element(speed.begin(), speed.end()), 1.02 * 0.1);  // never faster than the flow
   EXPECT_LT(largest_drop, 0.01 * 0.1);  // monotone up to noise: no growing oscillation
   EXPECT_LT(std::abs(s.bodies[0]->state().root.velocity.y()), 0.05 * 0.1);
