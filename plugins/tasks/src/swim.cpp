@@ -8,31 +8,38 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <numbers>
 
 namespace rheo::tasks {
 
 namespace {
 
-// The tail tip: the surface marker farthest behind the head along the heading. The markers were
-// skinned at the start of the previous simulation step (one step, 4 ms, behind the state), a
-// constant lag that changes neither the beat frequency nor the amplitude. Without markers: the
-// last link's centre of mass.
-Eigen::Vector2d tail_tip(const Body& body, const BodyState& st) {
+// The tail tip: the surface marker that is farthest behind along the heading at reset (body
+// straight), followed by its index afterwards (markers move with their links; picking the
+// rearmost marker anew each step would jump between fin tips and add spurious crossings). The
+// markers are skinned at the start of each simulation step, one step (4 ms) behind the state:
+// a constant lag that changes neither the beat frequency nor the amplitude. Without markers:
+// the last link's centre of mass.
+std::optional<std::size_t> rearmost_marker(const Body& body, double heading) {
   const MarkerView m = body.markers();
-  const Eigen::Vector2d axis(std::cos(st.heading), std::sin(st.heading));
-  if (m.count > 0 && m.x && m.y) {
-    std::size_t best = 0;
-    double best_proj = std::numeric_limits<double>::infinity();
-    for (std::size_t i = 0; i < m.count; ++i) {
-      const double proj = axis.x() * m.x[i] + axis.y() * m.y[i];
-      if (proj < best_proj) {
-        best_proj = proj;
-        best = i;
-      }
+  if (m.count == 0 || !m.x || !m.y) return std::nullopt;
+  const Eigen::Vector2d axis(std::cos(heading), std::sin(heading));
+  std::size_t best = 0;
+  double best_proj = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < m.count; ++i) {
+    const double proj = axis.x() * m.x[i] + axis.y() * m.y[i];
+    if (proj < best_proj) {
+      best_proj = proj;
+      best = i;
     }
-    return {m.x[best], m.y[best]};
   }
+  return best;
+}
+
+Eigen::Vector2d tail_point(const Body& body, const BodyState& st, std::optional<std::size_t> marker) {
+  const MarkerView m = body.markers();
+  if (marker && *marker < m.count && m.x && m.y) return {m.x[*marker], m.y[*marker]};
   if (!st.links.empty()) return st.links.back().position.head<2>();
   return st.root.position.head<2>();
 }
@@ -152,6 +159,8 @@ std::vector<double> Swim::reset(std::uint64_t /*seed*/, World& world) {
     throw Error(std::string("swim: ") + e.what());
   }
   place_body_centroid(*body, p_.start.head<2>(), p_.start.z(), p_.start_heading);
+  body->update_markers();  // at the placed pose, to find the tail marker
+  tail_marker_ = rearmost_marker(*body, p_.start_heading);
   samples_.clear();
   steps_ = 0;
   const RobotState r = robot_state(body->state());
@@ -171,7 +180,7 @@ void Swim::substep(World& world) {
   body.set_joint_torques(gait::pd_torques(p_.gait, target, st.joint_positions, st.joint_velocities,
                                           body.effort_limits()));
   const RobotState r = robot_state(st);
-  samples_.push_back({t, r.position, tail_tip(body, st), r.heading});
+  samples_.push_back({t, r.position, tail_point(body, st, tail_marker_), r.heading});
 }
 
 StepOutcome Swim::observe(World& world) {

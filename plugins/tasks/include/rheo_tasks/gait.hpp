@@ -34,8 +34,13 @@ struct GaitParams {
   double wavelength = 1.0;       // lambda, in body lengths
   double amplitude_scale = 1.0;  // multiplies A(s); 1 gives the reference envelope (tail 0.1 L)
   double ramp_time = 0.5;        // s over which the amplitude grows from 0 (smooth start); 0: none
-  double kp = 1.0;               // PD stiffness, N m / rad
-  double kd = 0.05;              // PD damping, N m s / rad
+  // The torque is held over each simulation step (4 ms). A held damping term kd (v* - v) is
+  // unstable on the fish's light tail links once kd dt / I > 2 (kd = 0.05 gave kd dt / I ~ 5 and
+  // joints stuck at their limits), so the default PD is P-only and damping belongs in the body
+  // (fish_body joint_damping, integrated inside its own substeps); kp = 0.3 tracks the 2-3 Hz
+  // wave (the ibm swimming tests use the same).
+  double kp = 0.3;               // PD stiffness, N m / rad
+  double kd = 0.0;               // PD damping, N m s / rad
   SegmentAngle segment_angle = SegmentAngle::Chord;
 };
 

@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include <optional>
 #include <vector>
 
 namespace rheo::tasks {
@@ -55,6 +56,7 @@ class Swim : public Task {
   double length_ = 0;
   std::vector<double> joint_s_;
   std::vector<SwimSample> samples_;
+  std::optional<std::size_t> tail_marker_;
   Eigen::Vector2d last_centroid_ = Eigen::Vector2d::Zero();
   int steps_ = 0;
 };
