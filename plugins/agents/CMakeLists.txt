@@ -71,7 +71,9 @@ if(TARGET rheo AND TARGET rheo_plugin_lbm_cpu AND TARGET rheo_plugin_ibm AND TAR
   add_test(NAME agents.ats_pipeline
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/ats_pipeline.sh $<TARGET_FILE:rheo> ${RHEO_PLUGIN_BUILD_DIR}
                    ${CMAKE_CURRENT_SOURCE_DIR}/tests/scenes ${CMAKE_CURRENT_BINARY_DIR}/ats_pipeline)
-  set_tests_properties(agents.ats_pipeline PROPERTIES LABELS validation TIMEOUT 900)
+  # ~24 control steps of the coupled fish: minutes on 2 shared cores, so `long` (run by hand,
+  # result in docs/RESULTS.md), not CI.
+  set_tests_properties(agents.ats_pipeline PROPERTIES LABELS long TIMEOUT 1800)
 else()
   message(STATUS "agents: agents.ats_pipeline needs rheo, lbm_cpu, ibm, fish_body and tasks in RHEO_PLUGINS")
 endif()
