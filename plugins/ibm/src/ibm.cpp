@@ -252,9 +252,12 @@ void Ibm::exchange_host() {
   // momentum to the body's velocity over this step, F = (U - m) / S. (The velocity-corrected form
   // F = 2 (U - m) makes the half-step velocity U but leaves the momentum at 2U - m: an undamped
   // +-(m - U) oscillation, which with a thick kernel over a whole body interior diverges.)
+  // With one pass, free bodies' fractions apply here directly (the same result as forcing in
+  // full and re-spreading the scaled force, at half the cost).
+  const std::vector<double> gains = iterations_ == 1 ? body_gains() : std::vector<double>(n, 1.0);
   for (std::size_t m = 0; m < n; ++m) {
     const double s = m_.S[m] > 1e-12 ? m_.S[m] : 1.0;
-    for (int d = 0; d < 3; ++d) F[d][m] = relaxation_ * (target[d][m] - us[d][m]) / s;
+    for (int d = 0; d < 3; ++d) F[d][m] = gains[m] * relaxation_ * (target[d][m] - us[d][m]) / s;
   }
   const double* Fc[3] = {F[0], F[1], F[2]};
   spread(kernel_, shape, f.data, f.component_stride, 3, m_.X.data(), m_.Y.data(), m_.Z.data(), n, Fc, m_.dV.data(), threads_);
@@ -272,7 +275,7 @@ void Ibm::exchange_host() {
     const double* dF[3] = {tmp[0], tmp[1], tmp[2]};
     spread(kernel_, shape, f.data, f.component_stride, 3, m_.X.data(), m_.Y.data(), m_.Z.data(), n, dF, m_.dV.data(), threads_);
   }
-  relax_free_bodies(f);
+  if (iterations_ > 1) relax_free_bodies(f);
   // Slip left after forcing (diagnostic, end-of-step momentum vs body velocity), m/s.
   interpolate(kernel_, shape, f.data, f.component_stride, 3, m_.X.data(), m_.Y.data(), m_.Z.data(), n, tmp, threads_);
   double slip2 = 0;
