@@ -228,3 +228,19 @@ TEST(Sac, ExportedActorReproducesThePolicy) {
   EXPECT_EQ(actor.act(obs, false, unused), a.act(obs, false));
   fs::remove_all(dir);
 }
+
+TEST(Sac, BeginEpisodeRestartsTheStepCountTheBufferRecords) {
+  // An episode cut short without terminated/truncated (a diverged fluid) must not run on into
+  // the next one's step indices: the flow estimator cuts its windows by them.
+  rheo::Context ctx;
+  Sac sac(small_params(), ctx);
+  sac.setup(box_spec(2, 1));
+  const std::vector<double> o{0.1, 0.2}, a{0.5};
+  sac.begin_episode(o);
+  for (int k = 0; k < 3; ++k) sac.observe(rheo::Transition{o, a, 0.0, o, false, false, {}});
+  sac.begin_episode(o);
+  sac.observe(rheo::Transition{o, a, 0.0, o, false, false, {}});
+  const auto& r = sac.replay();
+  EXPECT_EQ(r.episode_step(r.slot(2)), 2);
+  EXPECT_EQ(r.episode_step(r.slot(3)), 0);
+}

@@ -64,6 +64,9 @@ class Sac : public Agent {
 
   void setup(const TaskSpec& spec) override;
   void reset(std::uint64_t seed) override;
+  // Restarts the in-episode step count the replay buffer records (episodes can also end without
+  // a terminal flag, e.g. when the fluid diverges), so estimator windows never span episodes.
+  void begin_episode(std::span<const double> /*observation*/) override { episode_step_ = 0; }
   std::vector<double> act(std::span<const double> observation, bool explore) override;
   std::map<std::string, double> observe(const Transition& t) override;
   void save(const std::filesystem::path& dir) const override;
