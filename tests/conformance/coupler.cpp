@@ -1,5 +1,6 @@
 // Couplers: attached to the default fluid and body, exchanges give finite diagnostics, and
-// reset(seed) of all three twice gives identical diagnostics.
+// reset(seed) of all three twice gives identical diagnostics. Wall-clock timings are not state:
+// diagnostics named *_ms, *_seconds or wall_* are left out of the comparison.
 #include "conformance.hpp"
 
 #include <cmath>
@@ -9,6 +10,15 @@ namespace rheo::conformance {
 namespace {
 
 constexpr int kExchanges = 3;
+
+bool is_timing(const std::string& name) {
+  return name.ends_with("_ms") || name.ends_with("_seconds") || name.starts_with("wall_");
+}
+
+std::map<std::string, double> without_timings(std::map<std::string, double> d) {
+  std::erase_if(d, [](const auto& entry) { return is_timing(entry.first); });
+  return d;
+}
 
 class CouplerConformance : public ::testing::TestWithParam<std::string> {};
 
@@ -30,7 +40,7 @@ TEST_P(CouplerConformance, ResetTwiceGivesIdenticalDiagnostics) {
       kit->coupler->exchange();
       kit->fluid->step();
       kit->body->step(kit->fluid->grid().dt);
-      run.push_back(kit->coupler->diagnostics());
+      run.push_back(without_timings(kit->coupler->diagnostics()));
     }
     EXPECT_NO_THROW(kit->fluid->check_health());
   }
