@@ -25,6 +25,7 @@ struct FluidBenchOptions {
   Config config;                       // its validated configuration (defaults + overrides)
   std::array<int, 3> cells{128, 128, 128};
   int steps = 100;
+  int threads = 0;  // OpenMP threads for CPU backends (0: all cores, as [run] threads)
   bool json = false;
 };
 

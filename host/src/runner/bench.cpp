@@ -8,6 +8,8 @@
 #include <iostream>
 #include <sstream>
 
+#include <omp.h>
+
 namespace rheo::host {
 
 namespace {
@@ -45,6 +47,8 @@ int bench_fluid(const FluidBenchOptions& options, Logger& log) {
     Context ctx;
     ctx.log = &log;
     ctx.quiet = true;
+    ctx.threads = options.threads > 0 ? options.threads : omp_get_num_procs();
+    omp_set_num_threads(ctx.threads);
     auto fluid = options.plugin->make<FluidSolver>(options.config, ctx);
     const Grid& g = fluid->grid();
     const double cells = double(g.cells());
@@ -74,6 +78,7 @@ int bench_fluid(const FluidBenchOptions& options, Logger& log) {
     std::printf("plugin            %s\n", options.plugin->name.c_str());
     std::printf("cells             %d x %d x %d = %.0f\n", g.nx, g.ny, g.nz, cells);
     for (const auto& [k, v] : extra) std::printf("%-17s %s\n", k.c_str(), v.c_str());
+    std::printf("threads           %d\n", ctx.threads);
     std::printf("steps             %d (after %d warm-up)\n", options.steps, warmup);
     std::printf("time              %.4f s (%.3f ms/step)\n", seconds, 1e3 * seconds / options.steps);
     std::printf("MLUPS             %.1f\n", mlups);
@@ -83,7 +88,7 @@ int bench_fluid(const FluidBenchOptions& options, Logger& log) {
     if (options.json) {
       std::ostringstream j;
       j << "{\"plugin\":" << json_string(options.plugin->name) << ",\"cells\":[" << g.nx << ',' << g.ny << ','
-        << g.nz << "],\"cell_count\":" << json_number(cells) << ",\"steps\":" << options.steps
+        << g.nz << "],\"cell_count\":" << json_number(cells) << ",\"steps\":" << options.steps << ",\"threads\":" << ctx.threads
         << ",\"seconds\":" << json_number(seconds) << ",\"mlups\":" << json_number(mlups)
         << ",\"bytes_per_cell\":" << json_number(info.bytes_per_cell) << ",\"copy_gbps\":" << json_number(info.copy_gbps)
         << ",\"roofline_fraction\":" << json_number(roofline);
