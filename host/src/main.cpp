@@ -159,6 +159,7 @@ struct BenchArgs {
   std::string plugin;
   std::string cells = "128,128,128";
   int steps = 100;
+  int threads = 0;
   std::vector<std::string> sets;
   std::vector<std::string> plugin_path;
   bool json = false;
@@ -222,6 +223,7 @@ int command_bench_fluid(const BenchArgs& args) {
   options.config = scene.find("fluid")->config;
   options.cells = cells;
   options.steps = args.steps;
+  options.threads = args.threads;
   options.json = args.json;
   StderrLogger log(false);
   return bench_fluid(options, log);
@@ -285,6 +287,8 @@ int main(int argc, char** argv) {
   bench_fluid_cmd->add_option("--steps", bench.steps, "time steps to time")->capture_default_str()->check(CLI::Range(1, 100000000));
   add_set_option(bench_fluid_cmd, bench.sets, "key=value");
   add_plugin_path_option(bench_fluid_cmd, bench.plugin_path);
+  bench_fluid_cmd->add_option("--threads", bench.threads, "OpenMP threads for CPU backends (0: all cores)")
+      ->capture_default_str()->check(CLI::Range(0, 4096));
   bench_fluid_cmd->add_flag("--json", bench.json, "also print one JSON object as the last line");
 
   try {
