@@ -7,7 +7,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git
   libtomlplusplus-dev libboost-dev libeigen3-dev libcli11-dev libgtest-dev nlohmann-json3-dev
   libtorch-dev libopenblas0-pthread
-  libnanoflann-dev libtinyobjloader-dev
+  libnanoflann-dev libtinyobjloader-dev zlib1g-dev   # zlib: crc32 of the agents' .npz checkpoints
   gnuplot-nox
   clang libclang-rt-dev   # the fuzz target (libFuzzer) and the sanitizer build
 )
