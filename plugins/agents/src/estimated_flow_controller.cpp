@@ -10,8 +10,8 @@ namespace rheo::agents {
 
 Schema estimated_flow_controller_schema() {
   Schema s;
-  s.string("controller", "", "sac checkpoint folder of the full-information controller (trained with flow_state = oracle)");
-  s.string("estimator", "", "flow_estimator checkpoint folder (trained on that controller's replay buffer)");
+  s.string("controller", "", "sac checkpoint folder of the full-information controller (trained with flow_state = oracle)").required();
+  s.string("estimator", "", "flow_estimator checkpoint folder (trained on that controller's replay buffer)").required();
   s.real("prior_direction", "rad", 0.0, "flow direction assumed until `history` steps exist in the episode").range(-7.0, 7.0);
   s.real("prior_speed", "m/s", 0.0, "flow speed assumed until `history` steps exist (0: still water)").range(0.0, 10.0);
   s.integer("threads", "1", 1, "libtorch intra-op threads").range(1, 256);
