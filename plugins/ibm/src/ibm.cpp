@@ -383,11 +383,10 @@ void Ibm::exchange_device() {
 }
 #endif
 
-Ibm::~Ibm() {
+// With CUDA, ibm_cuda.cu (where Device is complete) defines the destructor.
 #ifndef RHEO_IBM_CUDA
-  delete device_;
+Ibm::~Ibm() { delete device_; }
 #endif
-}
 
 void register_ibm_plugins(Registry& r) {
   r.add<Coupler>("ibm", "immersed-boundary coupling: direct forcing with a Peskin/Roma delta kernel (OpenMP or CUDA)", ibm_schema(),
