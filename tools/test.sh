@@ -32,4 +32,10 @@ fi
 # shellcheck disable=SC2086
 cmake -S . -B "$build" -G Ninja "${extra[@]}" ${RHEO_CMAKE_ARGS:-}
 cmake --build "$build" -j "$jobs"
-ctest --test-dir "$build" -L "$labels" --output-on-failure -j "$jobs"
+ctest --test-dir "$build" -L "$labels" --output-on-failure -j "$jobs" | tee "$build/ctest-summary.log"
+
+# CTest hides a skipped test's output: print why each one skipped (e.g. no GPU on this machine).
+sed -n 's/^[[:space:]]*[0-9][0-9]* - \(.*\) (Skipped)$/\1/p' "$build/ctest-summary.log" | while read -r name; do
+  reason=$(ctest --test-dir "$build" -R "^${name//./\\.}\$" -V 2>&1 | sed -n 's/^[0-9][0-9]*: //p' | grep -i 'skip' | tail -1 || true)
+  echo "skipped: $name: ${reason:-no reason printed}"
+done
