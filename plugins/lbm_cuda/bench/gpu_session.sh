@@ -3,13 +3,13 @@
 # benchmark table, `rheo bench fluid`, then the coupler's gpu tests (plugins/ibm). The summary goes
 # to stdout; the logs to $OUT/logs.tar.gz (rewritten after every phase, so a run cut short by its
 # time limit still returns what it did). Env: SKIP_HOST, SKIP_IBM, BENCH_STEPS, BENCH_BLOCKS,
-# BENCH_REGS (register budgets of the step kernel, 64/80/128), GPU_TEST_FILTER, IBM_TEST_FILTER.
+# BENCH_REGS (register budgets of the step kernel, 64/80/128), GPU_TEST_FILTER, IBM_TEST_FILTER, BUILD_DIR.
 set -uo pipefail
 out="${OUT:-$PWD/gpu-out}"
 logs="$PWD/gpu-logs"
 mkdir -p "$out" "$logs"
 save() { tar -czf "$out/logs.tar.gz" -C "$logs" . 2>/dev/null || true; }
-build=build-gpu
+build="${BUILD_DIR:-build-gpu}"  # outside a carried snapshot, so a warm machine keeps it
 steps="${BENCH_STEPS:-300}"
 {
   nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm,clocks.max.mem --format=csv
