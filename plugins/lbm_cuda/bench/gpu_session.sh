@@ -3,7 +3,8 @@
 # benchmark table, `rheo bench fluid`, then the coupler's gpu tests (plugins/ibm). The summary goes
 # to stdout; the logs to $OUT/logs.tar.gz (rewritten after every phase, so a run cut short by its
 # time limit still returns what it did). Env: SKIP_HOST, SKIP_IBM, BENCH_STEPS, BENCH_BLOCKS,
-# BENCH_REGS (register budgets of the step kernel, 64/80/128), GPU_TEST_FILTER, IBM_TEST_FILTER, BUILD_DIR.
+# BENCH_REGS (register budgets of the step kernel, 64/80/128), GPU_TEST_FILTER, IBM_TEST_FILTER, BUILD_DIR,
+# REGISTER_SWEEP (OFF: build only the default register budget, a third of the device code).
 set -uo pipefail
 out="${OUT:-$PWD/gpu-out}"
 logs="$PWD/gpu-logs"
@@ -23,7 +24,7 @@ targets="lbm_cuda_unit_tests lbm_cuda_gpu_tests lbm_cuda_bench rheo_plugin_lbm_c
 if [[ -z "${SKIP_IBM:-}" ]]; then plugins="lbm_cpu;lbm_cuda;fish_body;ibm;tasks"; targets="$targets rheo_ibm_gpu_tests"; fi
 t0=$SECONDS
 timeout 420 tools/gpu-build.sh --plugins "$plugins" --build "$build" --targets "$targets" \
-  -- -DRHEO_CUDA_VERBOSE=ON -DRHEO_CUDA_REGISTER_SWEEP=ON > "$logs/build.log" 2>&1
+  -- -DRHEO_CUDA_VERBOSE=ON -DRHEO_CUDA_REGISTER_SWEEP="${REGISTER_SWEEP:-ON}" > "$logs/build.log" 2>&1
 rc=$?
 echo "build rc=$rc in $((SECONDS - t0)) s"
 grep -E "Compiling entry|registers|bytes stack" "$logs/build.log" | sed -E 's/.*entry function .(_Z[^ ]*). for.*/\1/' | paste - - - > "$logs/ptxas.txt" || true
