@@ -4,6 +4,7 @@
 
 #include <rheo/errors.hpp>
 #include <rheo/plugin_base.hpp>
+#include <rheo/skinning.hpp>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -112,6 +113,33 @@ class RHEO_EXPORT Body : public Plugin {
   virtual void solve_coupled_step(double /*dt*/, std::span<const double> /*mu*/, std::span<const double> /*u_star*/,
                                   std::span<double> /*marker_velocity*/) {
     throw Error("this body does not support implicit coupling (implicit_coupling() is false)");
+  }
+
+  // Markers that a coupler may move itself (e.g. on a GPU, uploading this once per shape and only
+  // link_frames() per step). Marker i (markers() order) blends at most two links: with the link
+  // frames F of rheo/skinning.hpp,
+  //   x_i = sum_s weight[2i+s] (o_k + R_k c_is),  v_i = sum_s weight[2i+s] (v_k + omega_k x R_k c_is),
+  //   k = link[2i+s] (link[2i+1] < 0: one link), c_is = offset[6i+3s ..] (link frame, m):
+  // exactly what update_markers() computes (skinning::add_point). count == 0: not supported.
+  struct SkinningRig {
+    std::size_t count = 0;
+    const double* offset = nullptr;       // 6 per marker
+    const std::int32_t* link = nullptr;   // 2 per marker
+    const double* weight = nullptr;       // 2 per marker
+  };
+  virtual SkinningRig skinning_rig() const { return {}; }
+  // The current pose and twist of every link: num_links() x skinning::kFrameDoubles.
+  virtual void link_frames(std::span<double> /*frames*/) const {
+    throw Error("this body has no skinning rig (skinning_rig().count is 0)");
+  }
+  // solve_coupled_step() from its per-link reduction: `attached` holds num_links() x
+  // skinning::kAttachedDoubles (the sums of skinning::add_attached over every marker's pieces,
+  // mass mu_i x weight, offsets and velocities u*_i as in the rig, rotations of link_frames() at
+  // the step's start); the body writes its link frames at the step's end to `end_frames`, from
+  // which the markers' end-of-step velocities U_i follow by skinning. Same step as
+  // solve_coupled_step() with the same masses; the next step(dt) commits it.
+  virtual void solve_coupled_step_reduced(double /*dt*/, std::span<const double> /*attached*/, std::span<double> /*end_frames*/) {
+    throw Error("this body does not support the reduced implicit coupling");
   }
 };
 
