@@ -6,6 +6,7 @@ add_library(rheo_fish_body_core STATIC
   src/geometry.cpp
   src/sampling.cpp
   src/fish_body.cpp
+  src/reduced_coupling.cpp
   src/rigid_shape.cpp
   src/registration.cpp)
 target_include_directories(rheo_fish_body_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

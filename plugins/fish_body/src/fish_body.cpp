@@ -370,7 +370,6 @@ void FishBody::solve_coupled_step(double dt, std::span<const double> mu, std::sp
     throw Error("fish_body: solve_coupled_step got " + std::to_string(mu.size()) + " masses and " + std::to_string(u_star.size()) +
                 " / " + std::to_string(marker_velocity.size()) + " velocity values for " + std::to_string(n) + " markers");
   const VecX q_start = q_, v_start = v_;
-  const int nv = model_.nv();
 
   // Per link: the attached masses' inertia about the link origin in link coordinates (moments of
   // the rest offsets c = rest - origin, constant in the link frame) and their momentum in world
@@ -398,6 +397,18 @@ void FishBody::solve_coupled_step(double dt, std::span<const double> mu, std::sp
       momentum[k].tail<3>() += m * u;
     }
   }
+  solve_attached(dt, m_sum, m_c, m_cc, momentum);
+  skin(coupled_q_, coupled_v_, nullptr, nullptr, nullptr, marker_velocity.data(), marker_velocity.data() + n,
+       marker_velocity.data() + 2 * n);
+}
+
+// The coupled step from the attached masses' per-link sums (both solve_coupled_step forms).
+void FishBody::solve_attached(double dt, const std::vector<double>& m_sum, const std::vector<Vec3>& m_c,
+                              const std::vector<Mat3>& m_cc, const std::vector<Vec6>& momentum) {
+  const VecX q_start = q_, v_start = v_;
+  const int nv = model_.nv();
+  std::vector<Mat3> R;
+  std::vector<Vec3> origin, omega, v_origin;
   // Generalized momentum of the attached masses: sum_k J_k^T momentum_k, J_k the link's world
   // [omega; velocity of its origin] per unit v (columns from unit velocities).
   VecX b = VecX::Zero(nv);
@@ -438,8 +449,6 @@ void FishBody::solve_coupled_step(double dt, std::span<const double> mu, std::sp
   detach();
   coupled_dt_ = dt;
   coupled_pending_ = true;
-  skin(coupled_q_, coupled_v_, nullptr, nullptr, nullptr, marker_velocity.data(), marker_velocity.data() + n,
-       marker_velocity.data() + 2 * n);
 }
 
 double FishBody::energy() const {
@@ -494,35 +503,30 @@ BodyState FishBody::state() const {
 
 void FishBody::skin(const VecX& q, const VecX& v, double* px, double* py, double* pz, double* pvx, double* pvy,
                     double* pvz) const {
-  std::vector<Mat3> R;
-  std::vector<Vec3> o, w, vo;
-  link_kinematics(q, v, R, o, w, vo);
+  std::vector<double> frames(links_ * std::size_t(skinning::kFrameDoubles));
+  pack_frames(q, v, frames);
   const std::ptrdiff_t n = std::ptrdiff_t(markers_.rest.size());
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t i = 0; i < n; ++i) {
-    Vec3 x = Vec3::Zero(), u = Vec3::Zero();
+    double x[3] = {0, 0, 0}, u[3] = {0, 0, 0};
     for (int s = 0; s < 2; ++s) {
       const std::int32_t k = markers_.links[i][s];
       if (k < 0) continue;
-      const Vec3 arm = R[k] * (markers_.rest[i] - link_origin_[k]);
-      x += markers_.weights[i][s] * (o[k] + arm);
-      u += markers_.weights[i][s] * (vo[k] + w[k].cross(arm));
+      const Vec3 c = markers_.rest[i] - link_origin_[k];
+      skinning::add_point(&frames[std::size_t(k) * skinning::kFrameDoubles], c.data(), markers_.weights[i][s], x, u);
     }
     if (px) {
-      px[i] = x.x();
-      py[i] = x.y();
-      pz[i] = x.z();
+      px[i] = x[0];
+      py[i] = x[1];
+      pz[i] = x[2];
     }
-    pvx[i] = u.x();
-    pvy[i] = u.y();
-    pvz[i] = u.z();
+    pvx[i] = u[0];
+    pvy[i] = u[1];
+    pvz[i] = u[2];
   }
 }
 
-void FishBody::update_markers() {
-  skin(q_, v_, markers_.x.data(), markers_.y.data(), markers_.z.data(), markers_.vx.data(), markers_.vy.data(),
-       markers_.vz.data());
-}
+void FishBody::update_markers() { markers_stale_ = true; }  // skinned on the next markers() (refresh_markers)
 
 std::vector<double> FishBody::joint_arclengths() const {
   std::vector<double> s;
@@ -540,6 +544,7 @@ void FishBody::write_surface(const std::filesystem::path& file) const {
       const std::int32_t k = vertex_links_[i][s];
       if (k >= 0) pts[i] += vertex_weights_[i][s] * (o[k] + R[k] * (mesh_.vertices[i] - link_origin_[k]));
     }
+  if (markers_stale_) refresh_markers();
   write_vtp(file, markers_, pts, mesh_.triangles);
 }
 

@@ -49,7 +49,10 @@ class FishBody final : public Body {
   void apply_wrenches(std::span<const Wrench> wrenches) override;
   void step(double dt) override;
   void update_markers() override;
-  MarkerView markers() const override { return markers_.view(); }
+  MarkerView markers() const override {
+    if (markers_stale_) refresh_markers();
+    return markers_.view();
+  }
   double volume() const override { return volume_; }
   double mass() const override { return mass_; }
   double length() const override { return length_; }
@@ -63,6 +66,11 @@ class FishBody final : public Body {
   bool implicit_coupling() const override { return true; }
   void solve_coupled_step(double dt, std::span<const double> mu, std::span<const double> u_star,
                           std::span<double> marker_velocity) override;
+  // Markers moved by a coupler (GPU): the rig, link frames and the reduced coupled step
+  // (reduced_coupling.cpp; the same step as solve_coupled_step from per-link sums).
+  SkinningRig skinning_rig() const override;
+  void link_frames(std::span<double> frames) const override;
+  void solve_coupled_step_reduced(double dt, std::span<const double> attached, std::span<double> end_frames) override;
 
   // For tests: the dynamics model and its generalized state.
   const Model& model() const { return model_; }
@@ -86,6 +94,12 @@ class FishBody final : public Body {
   }
   void link_kinematics(const VecX& q, const VecX& v, std::vector<Mat3>& R, std::vector<Vec3>& origin,
                        std::vector<Vec3>& omega, std::vector<Vec3>& v_origin) const;
+  // The coupled step from the attached masses' per-link sums (fish_body.cpp).
+  void solve_attached(double dt, const std::vector<double>& m_sum, const std::vector<Vec3>& m_c, const std::vector<Mat3>& m_cc,
+                      const std::vector<Vec6>& momentum);
+  // Link frames (skinning::kFrameDoubles each) of the state (q, v); skinning reads them.
+  void pack_frames(const VecX& q, const VecX& v, std::span<double> frames) const;
+  void refresh_markers() const;  // skin the markers at the current state (update_markers() defers it)
   // Skinned marker positions (when x is non-null) and velocities for the state (q, v).
   void skin(const VecX& q, const VecX& v, double* x, double* y, double* z, double* vx, double* vy, double* vz) const;
 
@@ -114,7 +128,10 @@ class FishBody final : public Body {
   TriMesh mesh_;
   std::vector<std::array<std::int32_t, 2>> vertex_links_;
   std::vector<std::array<double, 2>> vertex_weights_;
-  SkinnedMarkers markers_;
+  mutable SkinnedMarkers markers_;
+  mutable bool markers_stale_ = true;
+  mutable std::vector<double> rig_offset_, rig_weight_;  // skinning_rig(), built on first use
+  mutable std::vector<std::int32_t> rig_link_;
 };
 
 class RigidShape final : public Body {
