@@ -37,6 +37,53 @@ Mat6 motion_cross(const Vec6& v) {
 
 Mat6 force_cross(const Vec6& v) { return -motion_cross(v).transpose(); }
 
+Vec6 transform_motion(const Transform& X, const Vec6& m) {
+  Vec6 out;
+  const Vec3 w = m.head<3>();
+  out.head<3>() = X.E * w;
+  out.tail<3>() = X.E * (Vec3(m.tail<3>()) - X.r.cross(w));
+  return out;
+}
+
+Vec6 transform_force_transpose(const Transform& X, const Vec6& f) {
+  Vec6 out;
+  const Vec3 lin = X.E.transpose() * f.tail<3>();
+  out.head<3>() = X.E.transpose() * f.head<3>() + X.r.cross(lin);
+  out.tail<3>() = lin;
+  return out;
+}
+
+Mat6 transform_inertia_transpose(const Transform& X, const Mat6& A) {
+  // X = rot(E) xlt(r): X^T A X = xlt^T B xlt with B = rot^T A rot (blocks E^T A_ij E); A symmetric.
+  const Mat3 Et = X.E.transpose();
+  const Mat3 B11 = Et * A.topLeftCorner<3, 3>() * X.E, B12 = Et * A.topRightCorner<3, 3>() * X.E,
+             B22 = Et * A.bottomRightCorner<3, 3>() * X.E;
+  const Mat3 Rx = skew(X.r);
+  const Mat3 P = B12 * Rx, Q = Rx * B22;
+  Mat6 out;
+  out.topLeftCorner<3, 3>() = B11 - P - P.transpose() - Q * Rx;
+  out.topRightCorner<3, 3>() = B12 + Q;
+  out.bottomLeftCorner<3, 3>() = (B12 + Q).transpose();
+  out.bottomRightCorner<3, 3>() = B22;
+  return out;
+}
+
+Vec6 motion_cross_times(const Vec6& v, const Vec6& m) {
+  const Vec3 w = v.head<3>(), vl = v.tail<3>(), mw = m.head<3>(), mv = m.tail<3>();
+  Vec6 out;
+  out.head<3>() = w.cross(mw);
+  out.tail<3>() = vl.cross(mw) + w.cross(mv);
+  return out;
+}
+
+Vec6 force_cross_times(const Vec6& v, const Vec6& f) {
+  const Vec3 w = v.head<3>(), vl = v.tail<3>(), n = f.head<3>(), fl = f.tail<3>();
+  Vec6 out;
+  out.head<3>() = w.cross(n) + vl.cross(fl);
+  out.tail<3>() = w.cross(fl);
+  return out;
+}
+
 Mat6 spatial_inertia(double m, const Vec3& c, const Mat3& Ic) {
   const Mat3 C = skew(c);
   Mat6 I;
@@ -55,9 +102,74 @@ Mat3 rotation_about(int axis, double angle) {
 }
 }  // namespace
 
+namespace {
+// Per-thread scratch of the recursions (sized once per model size: no heap traffic per call).
+struct Workspace {
+  std::vector<Transform> Xup;
+  std::vector<Mat6> IA, Dinv6;
+  std::vector<Vec6> vel, c, pA, a, U, u6;
+  std::vector<double> D, u;
+  void resize(int n) {
+    const std::size_t m = std::size_t(n);
+    if (Xup.size() >= m) return;
+    Xup.resize(m);
+    IA.resize(m);
+    Dinv6.resize(m);
+    vel.resize(m);
+    c.resize(m);
+    pA.resize(m);
+    a.resize(m);
+    U.resize(m);
+    u6.resize(m);
+    D.resize(m);
+    u.resize(m);
+  }
+};
+thread_local Workspace workspace;
+
+int joint_axis(JointType t) {
+  switch (t) {
+    case JointType::Px: return 3;
+    case JointType::Py: return 4;
+    case JointType::Pz: return 5;
+    case JointType::Rx: return 0;
+    case JointType::Ry: return 1;
+    case JointType::Rz: return 2;
+    case JointType::Free: return -1;
+  }
+  return -1;
+}
+}  // namespace
+
+Transform Model::parent_transform(int i, const VecX& q) const {
+  const JointType t = bodies_[i].joint;
+  const int iq = iq_[i];
+  Transform XJ;
+  switch (t) {
+    case JointType::Px:
+    case JointType::Py:
+    case JointType::Pz:
+      XJ.r = Vec3::Unit(int(t) - int(JointType::Px)) * q[iq];
+      break;
+    case JointType::Rx:
+    case JointType::Ry:
+    case JointType::Rz:
+      XJ.E = rotation_about(int(t) - int(JointType::Rx), q[iq]).transpose();
+      break;
+    case JointType::Free: {
+      const Eigen::Quaterniond rot(q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]);
+      XJ.E = rot.normalized().toRotationMatrix().transpose();
+      XJ.r = q.segment<3>(iq);
+      break;
+    }
+  }
+  return XJ * bodies_[i].tree;
+}
+
 void Model::add_body(const BodySpec& b) {
   if (b.parent >= int(bodies_.size())) throw std::invalid_argument("body parent must come first");
   bodies_.push_back(b);
+  axis_.push_back(joint_axis(b.joint));
   iq_.push_back(nq_);
   iv_.push_back(nv_);
   nq_ += joint_nq(b.joint);
@@ -109,7 +221,7 @@ Model::JointKinematics Model::joint_kinematics(int i, const VecX& q) const {
 std::vector<Transform> Model::kinematics(const VecX& q) const {
   std::vector<Transform> X0(bodies_.size());
   for (int i = 0; i < num_bodies(); ++i) {
-    const Transform up = joint_kinematics(i, q).XJ * bodies_[i].tree;
+    const Transform up = parent_transform(i, q);
     X0[i] = bodies_[i].parent < 0 ? up : up * X0[bodies_[i].parent];
   }
   return X0;
@@ -118,80 +230,101 @@ std::vector<Transform> Model::kinematics(const VecX& q) const {
 std::vector<Vec6> Model::velocities(const VecX& q, const VecX& v) const {
   std::vector<Vec6> vel(bodies_.size());
   for (int i = 0; i < num_bodies(); ++i) {
-    const auto k = joint_kinematics(i, q);
-    const Mat6 Xup = (k.XJ * bodies_[i].tree).motion();
-    const Vec6 vJ = k.S * v.segment(iv_[i], dofs(i));
-    vel[i] = bodies_[i].parent < 0 ? vJ : Vec6(Xup * vel[bodies_[i].parent] + vJ);
+    Vec6 vJ = Vec6::Zero();
+    if (axis_[i] >= 0)
+      vJ[axis_[i]] = v[iv_[i]];
+    else
+      vJ = v.segment<6>(iv_[i]);
+    const int p = bodies_[i].parent;
+    vel[i] = p < 0 ? vJ : Vec6(transform_motion(parent_transform(i, q), vel[p]) + vJ);
   }
   return vel;
 }
 
+// ABA (Featherstone 2008, table 7.1) for single-axis and free joints: motion subspaces are unit
+// vectors or the identity, so U = IA S is a column, D a scalar; transforms applied in 3x3 blocks.
 VecX Model::forward_dynamics(const VecX& q, const VecX& v, const VecX& tau,
                              const std::vector<Vec6>& f_ext) const {
   const int n = num_bodies();
-  std::vector<Mat6> Xup(n), IA(n);
-  std::vector<Vec6> vel(n), c(n), pA(n), a(n);
-  std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> S(n), U(n);
-  std::vector<MatX> Dinv(n);
-  std::vector<VecX> u(n);
+  Workspace& w = workspace;
+  w.resize(n);
   for (int i = 0; i < n; ++i) {
-    const auto k = joint_kinematics(i, q);
-    S[i] = k.S;
-    Xup[i] = (k.XJ * bodies_[i].tree).motion();
-    const Vec6 vJ = S[i] * v.segment(iv_[i], dofs(i));
+    w.Xup[i] = parent_transform(i, q);
+    Vec6 vJ = Vec6::Zero();
+    if (axis_[i] >= 0)
+      vJ[axis_[i]] = v[iv_[i]];
+    else
+      vJ = v.segment<6>(iv_[i]);
     const int p = bodies_[i].parent;
-    vel[i] = p < 0 ? vJ : Vec6(Xup[i] * vel[p] + vJ);
-    c[i] = motion_cross(vel[i]) * vJ;  // joint motion subspaces are constant in body coordinates
-    IA[i] = bodies_[i].inertia;
-    pA[i] = force_cross(vel[i]) * (bodies_[i].inertia * vel[i]);
-    if (!f_ext.empty()) pA[i] -= f_ext[i];
+    w.vel[i] = p < 0 ? vJ : Vec6(transform_motion(w.Xup[i], w.vel[p]) + vJ);
+    w.c[i] = motion_cross_times(w.vel[i], vJ);  // joint motion subspaces are constant in body coordinates
+    w.IA[i] = bodies_[i].inertia;
+    w.pA[i] = force_cross_times(w.vel[i], bodies_[i].inertia * w.vel[i]);
+    if (!f_ext.empty()) w.pA[i] -= f_ext[i];
   }
   for (int i = n - 1; i >= 0; --i) {
-    U[i] = IA[i] * S[i];
-    const MatX D = S[i].transpose() * U[i];
-    Dinv[i] = D.inverse();
-    u[i] = tau.segment(iv_[i], dofs(i)) - S[i].transpose() * pA[i];
-    const int p = bodies_[i].parent;
-    if (p >= 0) {
-      const Mat6 Ia = IA[i] - U[i] * Dinv[i] * U[i].transpose();
-      const Vec6 pa = pA[i] + Ia * c[i] + U[i] * (Dinv[i] * u[i]);
-      IA[p] += Xup[i].transpose() * Ia * Xup[i];
-      pA[p] += Xup[i].transpose() * pa;
+    const int p = bodies_[i].parent, ax = axis_[i];
+    Mat6 Ia;
+    Vec6 pa;
+    if (ax >= 0) {
+      w.U[i] = w.IA[i].col(ax);
+      w.D[i] = w.U[i][ax];
+      w.u[i] = tau[iv_[i]] - w.pA[i][ax];
+      if (p < 0) continue;
+      Ia = w.IA[i] - w.U[i] * (w.U[i].transpose() / w.D[i]);
+      pa = w.pA[i] + Ia * w.c[i] + w.U[i] * (w.u[i] / w.D[i]);
+    } else {
+      w.Dinv6[i] = w.IA[i].inverse();
+      w.u6[i] = tau.segment<6>(iv_[i]) - w.pA[i];
+      if (p < 0) continue;
+      Ia = w.IA[i] - w.IA[i] * w.Dinv6[i] * w.IA[i];
+      pa = w.pA[i] + Ia * w.c[i] + w.IA[i] * (w.Dinv6[i] * w.u6[i]);
     }
+    w.IA[p] += transform_inertia_transpose(w.Xup[i], Ia);
+    w.pA[p] += transform_force_transpose(w.Xup[i], pa);
   }
   VecX qdd(nv_);
   for (int i = 0; i < n; ++i) {
-    const int p = bodies_[i].parent;
-    const Vec6 a_parent = p < 0 ? Vec6(Vec6::Zero()) : Vec6(Xup[i] * a[p]);
-    const Vec6 a_prime = a_parent + c[i];
-    const VecX qdd_i = Dinv[i] * (u[i] - U[i].transpose() * a_prime);
-    qdd.segment(iv_[i], dofs(i)) = qdd_i;
-    a[i] = a_prime + S[i] * qdd_i;
+    const int p = bodies_[i].parent, ax = axis_[i];
+    const Vec6 a_prime = p < 0 ? w.c[i] : Vec6(transform_motion(w.Xup[i], w.a[p]) + w.c[i]);
+    w.a[i] = a_prime;
+    if (ax >= 0) {
+      const double qdd_i = (w.u[i] - w.U[i].dot(a_prime)) / w.D[i];
+      qdd[iv_[i]] = qdd_i;
+      w.a[i][ax] += qdd_i;
+    } else {
+      const Vec6 qdd_i = w.Dinv6[i] * (w.u6[i] - w.IA[i] * a_prime);
+      qdd.segment<6>(iv_[i]) = qdd_i;
+      w.a[i] += qdd_i;
+    }
   }
   return qdd;
 }
 
 MatX Model::mass_matrix(const VecX& q) const {
   const int n = num_bodies();
-  std::vector<Mat6> Xup(n), Ic(n);
-  std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> S(n);
+  Workspace& w = workspace;
+  w.resize(n);
   for (int i = 0; i < n; ++i) {
-    const auto k = joint_kinematics(i, q);
-    S[i] = k.S;
-    Xup[i] = (k.XJ * bodies_[i].tree).motion();
-    Ic[i] = bodies_[i].inertia;
+    w.Xup[i] = parent_transform(i, q);
+    w.IA[i] = bodies_[i].inertia;  // composite inertias below
   }
   for (int i = n - 1; i >= 0; --i)
-    if (bodies_[i].parent >= 0) Ic[bodies_[i].parent] += Xup[i].transpose() * Ic[i] * Xup[i];
+    if (bodies_[i].parent >= 0) w.IA[bodies_[i].parent] += transform_inertia_transpose(w.Xup[i], w.IA[i]);
   MatX M = MatX::Zero(nv_, nv_);
+  using Block = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 6>;
+  auto project = [&](int j, const Block& F) {  // S_j^T F
+    return axis_[j] >= 0 ? Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>(F.row(axis_[j]))
+                         : Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>(F);
+  };
   for (int i = 0; i < n; ++i) {
-    Eigen::Matrix<double, 6, Eigen::Dynamic> F = Ic[i] * S[i];
-    M.block(iv_[i], iv_[i], dofs(i), dofs(i)) = S[i].transpose() * F;
+    Block F = axis_[i] >= 0 ? Block(w.IA[i].col(axis_[i])) : Block(w.IA[i]);
+    M.block(iv_[i], iv_[i], dofs(i), dofs(i)) = project(i, F);
     int j = i;
     while (bodies_[j].parent >= 0) {
-      F = Xup[j].transpose() * F;
+      for (int col = 0; col < F.cols(); ++col) F.col(col) = transform_force_transpose(w.Xup[j], F.col(col));
       j = bodies_[j].parent;
-      M.block(iv_[j], iv_[i], dofs(j), dofs(i)) = S[j].transpose() * F;
+      M.block(iv_[j], iv_[i], dofs(j), dofs(i)) = project(j, F);
       M.block(iv_[i], iv_[j], dofs(i), dofs(j)) = M.block(iv_[j], iv_[i], dofs(j), dofs(i)).transpose();
     }
   }
@@ -200,25 +333,29 @@ MatX Model::mass_matrix(const VecX& q) const {
 
 VecX Model::bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f_ext) const {
   const int n = num_bodies();
-  std::vector<Mat6> Xup(n);
-  std::vector<Vec6> vel(n), acc(n), f(n);
-  std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> S(n);
+  Workspace& w = workspace;
+  w.resize(n);
   for (int i = 0; i < n; ++i) {
-    const auto k = joint_kinematics(i, q);
-    S[i] = k.S;
-    Xup[i] = (k.XJ * bodies_[i].tree).motion();
-    const Vec6 vJ = S[i] * v.segment(iv_[i], dofs(i));
+    w.Xup[i] = parent_transform(i, q);
+    Vec6 vJ = Vec6::Zero();
+    if (axis_[i] >= 0)
+      vJ[axis_[i]] = v[iv_[i]];
+    else
+      vJ = v.segment<6>(iv_[i]);
     const int p = bodies_[i].parent;
-    vel[i] = p < 0 ? vJ : Vec6(Xup[i] * vel[p] + vJ);
-    acc[i] = (p < 0 ? Vec6(Vec6::Zero()) : Vec6(Xup[i] * acc[p])) + motion_cross(vel[i]) * vJ;
+    w.vel[i] = p < 0 ? vJ : Vec6(transform_motion(w.Xup[i], w.vel[p]) + vJ);
+    w.a[i] = (p < 0 ? Vec6(Vec6::Zero()) : transform_motion(w.Xup[i], w.a[p])) + motion_cross_times(w.vel[i], vJ);
     const Mat6& I = bodies_[i].inertia;
-    f[i] = I * acc[i] + force_cross(vel[i]) * (I * vel[i]);
-    if (!f_ext.empty()) f[i] -= f_ext[i];
+    w.pA[i] = I * w.a[i] + force_cross_times(w.vel[i], I * w.vel[i]);
+    if (!f_ext.empty()) w.pA[i] -= f_ext[i];
   }
   VecX C(nv_);
   for (int i = n - 1; i >= 0; --i) {
-    C.segment(iv_[i], dofs(i)) = S[i].transpose() * f[i];
-    if (bodies_[i].parent >= 0) f[bodies_[i].parent] += Xup[i].transpose() * f[i];
+    if (axis_[i] >= 0)
+      C[iv_[i]] = w.pA[i][axis_[i]];
+    else
+      C.segment<6>(iv_[i]) = w.pA[i];
+    if (bodies_[i].parent >= 0) w.pA[bodies_[i].parent] += transform_force_transpose(w.Xup[i], w.pA[i]);
   }
   return C;
 }

@@ -32,6 +32,13 @@ struct Transform {
   Vec3 point_to_parent(const Vec3& p_b) const { return r + E.transpose() * p_b; }  // B coords -> A coords
 };
 
+// X m and X^T f without forming 6x6 matrices (X: the motion transform of `X`), and X^T A X for a
+// spatial inertia A in B coordinates, in 3x3 blocks.
+Vec6 transform_motion(const Transform& X, const Vec6& m);
+Vec6 transform_force_transpose(const Transform& X, const Vec6& f);
+Mat6 transform_inertia_transpose(const Transform& X, const Mat6& A);
+Vec6 motion_cross_times(const Vec6& v, const Vec6& m);  // (v x) m
+Vec6 force_cross_times(const Vec6& v, const Vec6& f);   // (v x*) f
 Mat6 motion_cross(const Vec6& v);  // v x  (on motion vectors)
 Mat6 force_cross(const Vec6& v);   // v x* (on force vectors) = -(v x)^T
 // Spatial inertia of a rigid body about its frame origin: mass m, centre of mass c, inertia Ic about c.
@@ -87,9 +94,14 @@ class Model {
  private:
   struct JointKinematics {
     Transform XJ;
-    Eigen::Matrix<double, 6, Eigen::Dynamic> S;
+    Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 6> S;  // at most 6 columns: no heap memory
   };
   JointKinematics joint_kinematics(int i, const VecX& q) const;
+  // Parent -> body transform of body i at q (joint transform times tree transform).
+  Transform parent_transform(int i, const VecX& q) const;
+  // Single-axis joints: the motion subspace is unit vector `axis` (0-2 rotation, 3-5 translation);
+  // -1 for a free joint (S = identity).
+  std::vector<int> axis_;
 
   std::vector<BodySpec> bodies_;
   std::vector<int> iq_, iv_;
