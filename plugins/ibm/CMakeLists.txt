@@ -32,6 +32,12 @@ if("lbm_cpu" IN_LIST RHEO_PLUGINS AND "fish_body" IN_LIST RHEO_PLUGINS)
   gtest_discover_tests(rheo_ibm_coupling_tests TEST_FILTER "CouplingValidation.*:SwimmingValidation.*" TEST_SUFFIX .validation
                        PROPERTIES LABELS validation DISCOVERY_TIMEOUT 60)
 
+  # What the GPU path relies on, checked on the host: shared skinning, the reduced coupled solve.
+  add_executable(rheo_ibm_device_host_tests tests/test_device_coupling.cpp)
+  target_link_libraries(rheo_ibm_device_host_tests PRIVATE rheo_ibm_core rheo_fish_body_core GTest::gtest_main)
+  target_compile_options(rheo_ibm_device_host_tests PRIVATE ${RHEO_WARNINGS})
+  gtest_discover_tests(rheo_ibm_device_host_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
   add_executable(rheo_ibm_long_tests tests/test_long.cpp)
   target_link_libraries(rheo_ibm_long_tests PRIVATE rheo_ibm_core rheo_lbm_cpu_core rheo_fish_body_core GTest::gtest_main)
   target_include_directories(rheo_ibm_long_tests PRIVATE ${CMAKE_SOURCE_DIR}/plugins/tasks/include)

@@ -6,12 +6,16 @@
 #include "rheo_ibm/ibm.hpp"
 
 #include <rheo/errors.hpp>
+#include <rheo/skinning.hpp>
 
 #include <cuda_runtime.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <span>
 #include <string>
+#include <vector>
 
 namespace rheo::ibm {
 
@@ -146,6 +150,228 @@ __global__ void slip_kernel(bool peskin, Dims g, const float* f, MarkerPtrs m, s
   m.ty[i] = ex * ex + ey * ey + ez * ez;
 }
 
+
+// ---- Markers on the device (bodies with a skinning rig, implicit coupling) --------------------
+// Per step: the link frames go up as kernel arguments, the per-link sums of the attached fluid
+// (16 per link) and the wrenches + diagnostics (6 per link + 3) come back through mapped host
+// memory; each marker's skinning, prediction, overlap, forcing and spreading stay on the GPU.
+// Reductions are deterministic: a fixed shuffle tree per warp, warps in order, blocks in order by
+// the last block to finish (no floating-point atomics in the sums).
+constexpr int kMaxLinks = 16;
+constexpr int kRigThreads = 128;
+constexpr int kRigWarps = kRigThreads / 32;
+struct Frames {
+  double f[kMaxLinks * skinning::kFrameDoubles];  // 2304 bytes: passed by value (kernel argument)
+};
+
+struct Rig {
+  const double* offset;   // 6 per marker (link frame, m)
+  const int* link;        // 2 per marker, global link index (-1: none)
+  const double* weight;   // 2 per marker
+  const double* dV;       // lattice volume
+  std::size_t n;
+  int links;
+};
+struct RigMarkers {
+  double *X, *Y, *Z, *us, *vs, *ws, *S, *Fx, *Fy, *Fz, *U, *V, *W;
+};
+struct Scales {
+  double origin[3], dx, vs, cell_mass, relaxation, to_newton;
+};
+
+// Sum of v over the block in a fixed order (lane tree, then warps in order): thread 0 gets it.
+template <int N>
+__device__ inline void block_sum(double* v, double (*shared)[N]) {
+  const int lane = threadIdx.x & 31, warp = threadIdx.x >> 5;
+  for (int j = 0; j < N; ++j)
+    for (int o = 16; o > 0; o >>= 1) v[j] += __shfl_down_sync(0xffffffffu, v[j], o);
+  if (lane == 0)
+    for (int j = 0; j < N; ++j) shared[warp][j] = v[j];
+  __syncthreads();
+  if (threadIdx.x == 0)
+    for (int j = 0; j < N; ++j) {
+      double s = shared[0][j];
+      for (int w = 1; w < kRigWarps; ++w) s += shared[w][j];
+      v[j] = s;
+    }
+  __syncthreads();
+}
+
+// The last block to finish sums the blocks' partials (count values each) in block order into out.
+__device__ inline void finish_blocks(const double* partial, int count, double* out, unsigned* ticket, int mode_minmax_from) {
+  __shared__ bool last;
+  __threadfence();
+  if (threadIdx.x == 0) last = atomicAdd(ticket, 1u) == gridDim.x - 1;
+  __syncthreads();
+  if (!last) return;
+  __threadfence();
+  for (int j = threadIdx.x; j < count; j += blockDim.x) {
+    double s = __ldcg(&partial[j]);  // L2 (coherent) loads: other blocks wrote these
+    for (unsigned b = 1; b < gridDim.x; ++b) {
+      const double p = __ldcg(&partial[std::size_t(b) * std::size_t(count) + std::size_t(j)]);
+      if (mode_minmax_from >= 0 && j == mode_minmax_from) s = fmin(s, p);
+      else if (mode_minmax_from >= 0 && j == mode_minmax_from + 1) s = fmax(s, p);
+      else s += p;
+    }
+    out[j] = s;
+  }
+  if (threadIdx.x == 0) *ticket = 0;
+}
+
+// Positions by skinning, predicted momentum m* = I[u + f/2], the volumes spread for the overlap.
+__global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* u,
+                                   const float* f, float* scratch) {
+  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  if (i >= rig.n) return;
+  double x[3] = {0, 0, 0};
+  for (int s = 0; s < 2; ++s) {
+    const int k = rig.link[2 * i + s];
+    if (k >= 0) skinning::add_point(&frames.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], rig.weight[2 * i + s], x, nullptr);
+  }
+  const double X = (x[0] - sc.origin[0]) / sc.dx, Y = (x[1] - sc.origin[1]) / sc.dx, Z = (x[2] - sc.origin[2]) / sc.dx;
+  m.X[i] = X;
+  m.Y[i] = Y;
+  m.Z[i] = Z;
+  double a[3], b[3];
+  gather(peskin, g, u, 3, X, Y, Z, a);
+  gather(peskin, g, f, 3, X, Y, Z, b);
+  m.us[i] = a[0] + 0.5 * b[0];
+  m.vs[i] = a[1] + 0.5 * b[1];
+  m.ws[i] = a[2] + 0.5 * b[2];
+  if (scratch) {
+    const double v[1] = {rig.dV[i]};
+    scatter(peskin, g, scratch, 1, X, Y, Z, v);
+  }
+}
+
+// Overlap S, attached fluid mass mu = relaxation rho dx^3 dV / S with velocity u*, reduced per
+// link (skinning::add_attached): partial[block][link][16], summed by the last block into out.
+__global__ void rig_attach_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* scratch,
+                                  double* partial, double* out, unsigned* ticket) {
+  __shared__ double shared[kRigWarps][skinning::kAttachedDoubles];
+  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  const bool active = i < rig.n;
+  double mu = 0, ustar[3] = {0, 0, 0};
+  if (active) {
+    double S = 1.0;
+    if (scratch) gather(peskin, g, scratch, 1, m.X[i], m.Y[i], m.Z[i], &S);
+    m.S[i] = S;
+    const double s = S > 1e-12 ? S : 1.0;
+    mu = sc.relaxation * sc.cell_mass * rig.dV[i] / s;
+    ustar[0] = m.us[i] * sc.vs;
+    ustar[1] = m.vs[i] * sc.vs;
+    ustar[2] = m.ws[i] * sc.vs;
+  }
+  for (int k = 0; k < rig.links; ++k) {
+    double v[skinning::kAttachedDoubles];
+    for (int j = 0; j < skinning::kAttachedDoubles; ++j) v[j] = 0.0;
+    if (active)
+      for (int s = 0; s < 2; ++s)
+        if (rig.link[2 * i + s] == k)
+          skinning::add_attached(&frames.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], mu * rig.weight[2 * i + s], ustar, v);
+    block_sum<skinning::kAttachedDoubles>(v, shared);
+    if (threadIdx.x == 0)
+      for (int j = 0; j < skinning::kAttachedDoubles; ++j)
+        partial[(std::size_t(blockIdx.x) * rig.links + k) * skinning::kAttachedDoubles + j] = v[j];
+  }
+  finish_blocks(partial, rig.links * skinning::kAttachedDoubles, out, ticket, -1);
+}
+
+// Targets U_i by skinning the end-of-step frames, F = relaxation (U - m*) / S, spread F dV; the
+// overlap grid is cleared where this marker wrote it (its reads finished in the previous kernel).
+__global__ void rig_force_kernel(bool peskin, Dims g, Frames end, Rig rig, RigMarkers m, Scales sc, float* f, float* scratch) {
+  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  if (i >= rig.n) return;
+  double u[3] = {0, 0, 0};
+  for (int s = 0; s < 2; ++s) {
+    const int k = rig.link[2 * i + s];
+    if (k >= 0) skinning::add_point(&end.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], rig.weight[2 * i + s], nullptr, u);
+  }
+  const double U[3] = {u[0] / sc.vs, u[1] / sc.vs, u[2] / sc.vs};
+  const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
+  const double F[3] = {sc.relaxation * (U[0] - m.us[i]) / s, sc.relaxation * (U[1] - m.vs[i]) / s, sc.relaxation * (U[2] - m.ws[i]) / s};
+  m.U[i] = U[0];
+  m.V[i] = U[1];
+  m.W[i] = U[2];
+  m.Fx[i] = F[0];
+  m.Fy[i] = F[1];
+  m.Fz[i] = F[2];
+  const double X = m.X[i], Y = m.Y[i], Z = m.Z[i];
+  const double v[3] = {F[0] * rig.dV[i], F[1] * rig.dV[i], F[2] * rig.dV[i]};
+  scatter(peskin, g, f, 3, X, Y, Z, v);
+  if (scratch)
+    delta::for_each_stencil_cell(peskin, g.nx, g.ny, g.nz, X, Y, Z, [&](unsigned long long idx, double) { scratch[idx] = 0.0f; });
+}
+
+// Per link: force on the body (N) and its moment about the link origin (frames at the step's
+// start); then sum of squared slips (lattice), overlap min and max: out[6 links + 3].
+constexpr int kWrenchDoubles = 6;
+__global__ void rig_wrench_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* f,
+                                  double* partial, double* out, unsigned* ticket) {
+  __shared__ double shared[kRigWarps][kWrenchDoubles];
+  __shared__ double shared_min[kRigWarps], shared_max[kRigWarps];
+  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  const bool active = i < rig.n;
+  const int count = rig.links * kWrenchDoubles + 3;
+  double on_body[3] = {0, 0, 0}, arm[3] = {0, 0, 0}, slip2 = 0, smin = 1e300, smax = -1e300;
+  int main = -1;
+  if (active) {
+    double c[3];
+    gather(peskin, g, f, 3, m.X[i], m.Y[i], m.Z[i], c);
+    const double e[3] = {m.U[i] - (m.us[i] + c[0]), m.V[i] - (m.vs[i] + c[1]), m.W[i] - (m.ws[i] + c[2])};
+    slip2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    smin = smax = m.S[i];
+    const double k = -sc.to_newton * rig.dV[i];
+    on_body[0] = k * m.Fx[i];
+    on_body[1] = k * m.Fy[i];
+    on_body[2] = k * m.Fz[i];
+    main = rig.link[2 * i];
+    const double* o = &frames.f[main * skinning::kFrameDoubles + skinning::kOrigin];
+    arm[0] = sc.origin[0] + m.X[i] * sc.dx - o[0];
+    arm[1] = sc.origin[1] + m.Y[i] * sc.dx - o[1];
+    arm[2] = sc.origin[2] + m.Z[i] * sc.dx - o[2];
+  }
+  double* mine = partial + std::size_t(blockIdx.x) * std::size_t(count);
+  for (int k = 0; k < rig.links; ++k) {
+    double v[kWrenchDoubles] = {0, 0, 0, 0, 0, 0};
+    if (main == k) {
+      v[0] = on_body[0];
+      v[1] = on_body[1];
+      v[2] = on_body[2];
+      v[3] = arm[1] * on_body[2] - arm[2] * on_body[1];
+      v[4] = arm[2] * on_body[0] - arm[0] * on_body[2];
+      v[5] = arm[0] * on_body[1] - arm[1] * on_body[0];
+    }
+    block_sum<kWrenchDoubles>(v, shared);
+    if (threadIdx.x == 0)
+      for (int j = 0; j < kWrenchDoubles; ++j) mine[k * kWrenchDoubles + j] = v[j];
+  }
+  {
+    double v[1] = {slip2};
+    __shared__ double shared1[kRigWarps][1];
+    block_sum<1>(v, shared1);
+    for (int o = 16; o > 0; o >>= 1) {
+      smin = fmin(smin, __shfl_down_sync(0xffffffffu, smin, o));
+      smax = fmax(smax, __shfl_down_sync(0xffffffffu, smax, o));
+    }
+    if ((threadIdx.x & 31) == 0) {
+      shared_min[threadIdx.x >> 5] = smin;
+      shared_max[threadIdx.x >> 5] = smax;
+    }
+    __syncthreads();
+    if (threadIdx.x == 0) {
+      for (int w = 1; w < kRigWarps; ++w) {
+        smin = fmin(smin, shared_min[w]);
+        smax = fmax(smax, shared_max[w]);
+      }
+      mine[rig.links * kWrenchDoubles] = v[0];
+      mine[rig.links * kWrenchDoubles + 1] = smin;
+      mine[rig.links * kWrenchDoubles + 2] = smax;
+    }
+  }
+  finish_blocks(partial, count, out, ticket, rig.links * kWrenchDoubles + 1);
+}
+
 }  // namespace
 
 struct Ibm::Device {
@@ -154,13 +380,203 @@ struct Ibm::Device {
   DeviceArray<unsigned char> frozen;  // per marker: implicitly coupled (no multi-direct passes)
   double* pinned = nullptr;     // host staging, 17 x n
   std::size_t pinned_n = 0;
+  // Markers on the device (exchange_device_rig): the rig, uploaded once.
+  bool rig_ready = false;
+  std::size_t rig_n = 0;
+  int rig_links = 0;
+  std::vector<std::size_t> body_links;        // link offset of each body in the frames
+  std::vector<Eigen::Vector3d> com_offset;    // per global link: centre of mass in the link frame
+  DeviceArray<double> rig_offset, rig_weight, rig_dV, rig_state, partial;
+  DeviceArray<int> rig_link;
+  DeviceArray<unsigned> tickets;              // 2 counters (attach, wrench)
+  double* mapped = nullptr;                   // host memory the kernels write their sums to
+  double* mapped_device = nullptr;
+  Frames start{}, end{};
+  std::vector<double> frames_scratch;
   ~Device() {
     if (pinned) cudaFreeHost(pinned);
+    if (mapped) cudaFreeHost(mapped);
   }
 };
 
+// Uploads the bodies' rigs once; false when some body cannot be moved on the device (no rig, not
+// implicitly coupled, too many links in all): the per-marker path then runs.
+static bool rig_eligible(const std::vector<Body*>& bodies, const std::vector<bool>& implicit, int& links) {
+  links = 0;
+  for (std::size_t b = 0; b < bodies.size(); ++b) {
+    if (!implicit[b] || bodies[b]->skinning_rig().count == 0) return false;
+    links += int(bodies[b]->num_links());
+  }
+  return !bodies.empty() && links <= kMaxLinks;
+}
+
+bool Ibm::exchange_device_rig() {
+  Device& dev = *device_;
+  if (!device_markers_) return false;
+  const Grid& grid = fluid_->grid();
+  cudaStream_t stream = static_cast<cudaStream_t>(fluid_->stream());
+  if (!dev.rig_ready) {
+    int links = 0;
+    if (!rig_eligible(bodies_, implicit_, links)) return false;
+    std::vector<double> offset, weight, dV;
+    std::vector<int> link;
+    dev.body_links.clear();
+    dev.com_offset.clear();
+    std::size_t link_base = 0;
+    for (Body* b : bodies_) {
+      const Body::SkinningRig rig = b->skinning_rig();
+      const MarkerView mv = b->markers();
+      if (mv.count != rig.count) throw Error("ibm: a body's skinning rig and markers differ in count");
+      for (std::size_t i = 0; i < rig.count; ++i) {
+        for (int s = 0; s < 2; ++s) {
+          const std::int32_t k = rig.link[2 * i + std::size_t(s)];
+          if (k >= std::int32_t(b->num_links())) throw Error("ibm: a body's skinning rig names a link it does not have");
+          link.push_back(k < 0 ? -1 : int(link_base) + k);
+          weight.push_back(rig.weight[2 * i + std::size_t(s)]);
+        }
+        for (int j = 0; j < 6; ++j) offset.push_back(rig.offset[6 * i + std::size_t(j)]);
+        dV.push_back(mv.area[i] / (grid.dx * grid.dx) * thickness_);
+      }
+      // Centres of mass in the link frames: wrench moments are reduced about the link origins and
+      // moved to the centres of mass (Wrench's convention) with the step's frames.
+      std::vector<double> frames(b->num_links() * skinning::kFrameDoubles);
+      b->link_frames(frames);
+      const BodyState st = b->state();
+      for (std::size_t k = 0; k < b->num_links(); ++k) {
+        const double* f = &frames[k * skinning::kFrameDoubles];
+        const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(f);
+        dev.com_offset.push_back(R.transpose() * (st.links[k].position - Eigen::Vector3d(f + skinning::kOrigin)));
+      }
+      dev.body_links.push_back(link_base);
+      link_base += b->num_links();
+    }
+    const std::size_t n = dV.size();
+    dev.rig_n = n;
+    dev.rig_links = links;
+    dev.rig_offset.ensure(6 * n);
+    dev.rig_weight.ensure(2 * n);
+    dev.rig_link.ensure(2 * n);
+    dev.rig_dV.ensure(n);
+    dev.rig_state.ensure(13 * n);
+    check(cudaMemcpy(dev.rig_offset.p, offset.data(), offset.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
+    check(cudaMemcpy(dev.rig_weight.p, weight.data(), weight.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
+    check(cudaMemcpy(dev.rig_link.p, link.data(), link.size() * sizeof(int), cudaMemcpyHostToDevice), "upload rig");
+    check(cudaMemcpy(dev.rig_dV.p, dV.data(), dV.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
+    const std::size_t blocks = (n + kRigThreads - 1) / kRigThreads;
+    const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
+    dev.partial.ensure(2 * blocks * per_block);
+    dev.tickets.ensure(2);
+    check(cudaMemset(dev.tickets.p, 0, 2 * sizeof(unsigned)), "clear tickets");
+    if (!dev.mapped) {
+      check(cudaHostAlloc(&dev.mapped, 2 * 512 * sizeof(double), cudaHostAllocMapped), "cudaHostAlloc (mapped)");
+      check(cudaHostGetDevicePointer(reinterpret_cast<void**>(&dev.mapped_device), dev.mapped, 0), "cudaHostGetDevicePointer");
+    }
+    if (normalize_) {
+      dev.scratch.ensure(grid.cells());
+      check(cudaMemset(dev.scratch.p, 0, grid.cells() * sizeof(float)), "clear scratch");  // kept clear by rig_force_kernel
+    }
+    dev.rig_ready = true;
+    wrenches_.assign(bodies_.size(), {});
+    for (std::size_t b = 0; b < bodies_.size(); ++b) wrenches_[b].assign(bodies_[b]->num_links(), Wrench{});
+  }
+  device_rig_active_ = true;
+  const std::size_t n = dev.rig_n;
+  const int links = dev.rig_links;
+  const bool peskin = kernel_ == Kernel::Peskin4;
+  const Dims g{grid.nx, grid.ny, grid.nz, grid.cells()};
+  const Rig rig{dev.rig_offset.p, dev.rig_link.p, dev.rig_weight.p, dev.rig_dV.p, n, links};
+  double* st = dev.rig_state.p;
+  const RigMarkers m{st, st + n, st + 2 * n, st + 3 * n, st + 4 * n, st + 5 * n, st + 6 * n, st + 7 * n, st + 8 * n, st + 9 * n, st + 10 * n, st + 11 * n, st + 12 * n};
+  Scales sc;
+  for (int d = 0; d < 3; ++d) sc.origin[d] = grid.origin[d];
+  sc.dx = grid.dx;
+  sc.vs = grid.velocity_scale();
+  sc.cell_mass = grid.density * grid.dx * grid.dx * grid.dx;
+  sc.relaxation = relaxation_;
+  sc.to_newton = grid.force_density_scale() * grid.dx * grid.dx * grid.dx;
+  const unsigned blocks = unsigned((n + kRigThreads - 1) / kRigThreads);
+  const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
+  double* attach_partial = dev.partial.p;
+  double* wrench_partial = dev.partial.p + std::size_t(blocks) * per_block;
+  double* attached = dev.mapped;         // links x 16
+  double* wrench = dev.mapped + 512;     // links x 6 + 3
+  float* scratch = normalize_ ? dev.scratch.p : nullptr;
+
+  // Link frames at the step's start, all bodies.
+  for (std::size_t b = 0; b < bodies_.size(); ++b)
+    bodies_[b]->link_frames(std::span<double>(dev.start.f + dev.body_links[b] * skinning::kFrameDoubles,
+                                              bodies_[b]->num_links() * skinning::kFrameDoubles));
+  const FieldView u = fluid_->velocity();
+  FieldView f = fluid_->force();
+  rig_predict_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, u.data, f.data, scratch);
+  fluid_->clear_force();
+  f = fluid_->force();
+  rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, scratch, attach_partial,
+                                                        reinterpret_cast<double*>(dev.mapped_device), dev.tickets.p);
+  check(cudaGetLastError(), "launch");
+  check(cudaStreamSynchronize(stream), "synchronize (attached fluid)");
+
+  // The bodies' coupled step from the per-link sums (host, a few links), end frames as the targets.
+  const auto t_solve = std::chrono::steady_clock::now();
+  double attached_mass = 0;
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const std::size_t nl = bodies_[b]->num_links(), first = dev.body_links[b];
+    for (std::size_t k = 0; k < nl; ++k) attached_mass += attached[(first + k) * skinning::kAttachedDoubles];
+    bodies_[b]->solve_coupled_step_reduced(grid.dt, std::span<const double>(attached + first * skinning::kAttachedDoubles, nl * skinning::kAttachedDoubles),
+                                           std::span<double>(dev.end.f + first * skinning::kFrameDoubles, nl * skinning::kFrameDoubles));
+  }
+  diagnostics_["coupled_solve_ms"] = 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_solve).count();
+
+  rig_force_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.end, rig, m, sc, f.data, scratch);
+  rig_wrench_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, f.data, wrench_partial,
+                                                        reinterpret_cast<double*>(dev.mapped_device) + 512, dev.tickets.p + 1);
+  check(cudaGetLastError(), "launch");
+  check(cudaStreamSynchronize(stream), "synchronize (wrenches)");
+
+  // Wrenches about the centres of mass (the start frames' pose), diagnostics as the host path.
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    Eigen::Vector3d F = Eigen::Vector3d::Zero(), T = Eigen::Vector3d::Zero();
+    std::vector<Eigen::Vector3d> com(bodies_[b]->num_links());
+    for (std::size_t k = 0; k < bodies_[b]->num_links(); ++k) {
+      const std::size_t gk = dev.body_links[b] + k;
+      const double* fr = dev.start.f + gk * skinning::kFrameDoubles;
+      const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(fr);
+      const Eigen::Vector3d lever = R * dev.com_offset[gk];
+      com[k] = Eigen::Vector3d(fr + skinning::kOrigin) + lever;
+      const double* w = wrench + gk * kWrenchDoubles;
+      Wrench& out = wrenches_[b][k];
+      out.force = Eigen::Vector3d(w[0], w[1], w[2]);
+      out.torque = Eigen::Vector3d(w[3], w[4], w[5]) - lever.cross(out.force);
+      F += out.force;
+    }
+    for (std::size_t k = 0; k < com.size(); ++k) T += wrenches_[b][k].torque + (com[k] - com[0]).cross(wrenches_[b][k].force);
+    const std::string p = b == 0 ? "" : "body" + std::to_string(b) + ".";
+    diagnostics_[p + "force_x"] = F.x();
+    diagnostics_[p + "force_y"] = F.y();
+    diagnostics_[p + "force_z"] = F.z();
+    diagnostics_[p + "torque_z"] = T.z();
+    diagnostics_[p + "forcing_fraction_min"] = 1.0;
+  }
+  diagnostics_["forced_fluid_mass"] = attached_mass / relaxation_;
+  const double* tail = wrench + std::size_t(links) * kWrenchDoubles;
+  diagnostics_["slip_rms"] = std::sqrt(tail[0] / double(n)) * grid.velocity_scale();
+  diagnostics_["overlap_min"] = tail[1];
+  diagnostics_["overlap_max"] = tail[2];
+  diagnostics_["markers"] = double(n);
+  return true;
+}
+
 void Ibm::exchange_device() {
   if (!device_) device_ = new Device;
+  if (exchange_device_rig()) return;
+  device_rig_active_ = false;
+  gather_markers();
+  exchange_device_markers();
+  reduce_wrenches();
+}
+
+// The per-marker path: markers skinned on the host, uploaded each step, forces downloaded.
+void Ibm::exchange_device_markers() {
   Device& dev = *device_;
   const Grid& grid = fluid_->grid();
   const std::size_t n = m_.size();

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <string>
 #include <omp.h>
 
@@ -67,49 +68,132 @@ TEST(Gpu, SwimmingPapersGrid) {
   EXPECT_GT(fast.speed_bl, slow.speed_bl);
 }
 
-// Cost per simulation step at the paper's resolution: fluid step alone, then markers + exchange +
-// body step. Target (issue 5): coupling + body <= 15% of the fluid step.
-TEST(Gpu, CouplingCostAtPapersResolution) {
-  SKIP_WITHOUT_GPU();
+namespace {
+// A fish in a 0.2 m/s flow on the paper's spacing (dx 2 cm, dt 4 ms) with alternating joint
+// torques, `steps` steps; the markers on the device (rig) or per marker (host skinning).
+struct FishRun {
+  Eigen::VectorXd q, v;
+  std::map<std::string, double> diagnostics;
+  bool rig_active = false;
+};
+FishRun run_fish(Backend backend, bool device_markers, int steps, std::vector<std::int64_t> cells = {64, 40, 24}) {
   const int threads = omp_get_max_threads();
   Scene s;
-  s.fluid = make_fluid({{"cells", std::vector<std::int64_t>{200, 200, 50}}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}},
-                       threads, Backend::Cuda);
-  auto fish = std::make_unique<fish::FishBody>(rheo::test::make_config(fish::fish_body_schema(), "body", {}), Context{});
+  s.fluid = make_fluid({{"cells", cells}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}}, threads, backend);
+  const double x0 = s.fluid->grid().origin[0] + 0.4 * double(cells[0]) * 0.02 + 0.32;
+  auto fish = std::make_unique<fish::FishBody>(
+      rheo::test::make_config(fish::fish_body_schema(), "body", {{"position", std::vector<double>{x0, 0.01, 0.005}}, {"heading", 0.1}}),
+      Context{});
   fish::FishBody* body = fish.get();
   s.bodies.push_back(std::move(fish));
   s.coupler = make_coupler({}, threads);
+  s.coupler->set_device_markers(device_markers);
   attach(s);
   s.fluid->set_flow(Flow{0, 0.2});
   s.fluid->reset(1);
-  body->set_joint_torques(std::vector<double>{0.01, -0.01, 0.01, -0.01});
-  for (int i = 0; i < 50; ++i) s.step();
-  s.fluid->synchronize();
-  using clock = std::chrono::steady_clock;
-  const int n = 500;
-  double fluid_s = 0, markers_s = 0, exchange_s = 0, body_s = 0;
-  for (int i = 0; i < n; ++i) {
-    auto t0 = clock::now();
-    body->update_markers();
-    auto t1 = clock::now();
-    s.coupler->exchange();
-    s.fluid->synchronize();
-    auto t2 = clock::now();
-    s.fluid->step();
-    s.fluid->synchronize();
-    auto t3 = clock::now();
-    body->step(0.004);
-    auto t4 = clock::now();
-    markers_s += std::chrono::duration<double>(t1 - t0).count();
-    exchange_s += std::chrono::duration<double>(t2 - t1).count();
-    fluid_s += std::chrono::duration<double>(t3 - t2).count();
-    body_s += std::chrono::duration<double>(t4 - t3).count();
+  for (int i = 0; i < steps; ++i) {
+    const double sign = (i / 25) % 2 ? 1.0 : -1.0;
+    body->set_joint_torques(std::vector<double>{0.02 * sign, -0.02 * sign, 0.02 * sign, -0.02 * sign});
+    s.step();
   }
-  const double ratio = (markers_s + exchange_s + body_s) / fluid_s;
-  std::printf("per step at 200x200x50, 10000 markers: fluid %.4f ms, markers %.4f ms, exchange %.4f ms, body %.4f ms; "
-              "(coupling + body) / fluid = %.1f%%\n",
-              1e3 * fluid_s / n, 1e3 * markers_s / n, 1e3 * exchange_s / n, 1e3 * body_s / n, 100 * ratio);
-  EXPECT_LE(ratio, 0.15);
+  s.fluid->synchronize();
+  return FishRun{body->q(), body->v(), s.coupler->diagnostics(), s.coupler->device_markers_active()};
+}
+}  // namespace
+
+// The markers-on-device path (skinning, reduced implicit solve, wrenches on the GPU) against the
+// per-marker device path and against lbm_cpu's host path: the same fish, flow and torques, 100
+// steps. Same arithmetic in double at the markers; the fields are float32 and the GPU spreads with
+// float atomics (order varies), so runs differ by float rounding grown over 100 steps of a free
+// body: state within 1e-4 of its scale (the per-step rounding ~1e-7, measured: see the printout),
+// forces within 1e-3 of their scale. The CPU comparison carries lbm_cpu vs lbm_cuda's own
+// rounding too (same bound: the sphere drag agrees to ~1e-5).
+TEST(Gpu, DeviceMarkersMatchPerMarkerAndHostPaths) {
+  SKIP_WITHOUT_GPU();
+  const int steps = 100;
+  const FishRun rig = run_fish(Backend::Cuda, true, steps), per_marker = run_fish(Backend::Cuda, false, steps),
+                host = run_fish(Backend::Cpu, true, steps);
+  EXPECT_TRUE(rig.rig_active) << "the fish should take the markers-on-device path";
+  EXPECT_FALSE(per_marker.rig_active);
+  const double v_scale = std::max(0.05, rig.v.cwiseAbs().maxCoeff()), f_scale = std::max(
+      {1e-4, std::abs(host.diagnostics.at("force_x")), std::abs(host.diagnostics.at("force_y"))});
+  for (const auto& [name, other] : {std::pair<const char*, const FishRun*>{"per-marker", &per_marker}, {"host", &host}}) {
+    const double dq = (rig.q - other->q).cwiseAbs().maxCoeff(), dv = (rig.v - other->v).cwiseAbs().maxCoeff();
+    const double dfx = std::abs(rig.diagnostics.at("force_x") - other->diagnostics.at("force_x"));
+    const double dfy = std::abs(rig.diagnostics.at("force_y") - other->diagnostics.at("force_y"));
+    const double dtz = std::abs(rig.diagnostics.at("torque_z") - other->diagnostics.at("torque_z"));
+    std::printf("device markers vs %s path after %d steps: |dq| %.3g, |dv| %.3g (v scale %.3g), force x %.5g vs %.5g, y %.5g vs %.5g, "
+                "torque z %.4g vs %.4g, slip %.4g vs %.4g m/s, overlap min %.4g vs %.4g\n",
+                name, steps, dq, dv, v_scale, rig.diagnostics.at("force_x"), other->diagnostics.at("force_x"), rig.diagnostics.at("force_y"),
+                other->diagnostics.at("force_y"), rig.diagnostics.at("torque_z"), other->diagnostics.at("torque_z"),
+                rig.diagnostics.at("slip_rms"), other->diagnostics.at("slip_rms"), rig.diagnostics.at("overlap_min"),
+                other->diagnostics.at("overlap_min"));
+    EXPECT_LT(dq, 1e-4) << name;
+    EXPECT_LT(dv, 1e-4 * v_scale) << name;
+    EXPECT_LT(dfx, 1e-3 * f_scale) << name;
+    EXPECT_LT(dfy, 1e-3 * f_scale) << name;
+    EXPECT_NEAR(rig.diagnostics.at("overlap_min"), other->diagnostics.at("overlap_min"), 1e-5 * other->diagnostics.at("overlap_min")) << name;
+    EXPECT_NEAR(rig.diagnostics.at("forced_fluid_mass"), other->diagnostics.at("forced_fluid_mass"),
+                1e-5 * other->diagnostics.at("forced_fluid_mass")) << name;
+    (void)dtz;
+  }
+}
+
+// Cost per simulation step at the paper's resolution: fluid step alone, then markers + exchange +
+// body step, for the markers-on-device path and (for comparison) the per-marker path. Target
+// (issue 5): coupling + body <= 15% of the fluid step.
+TEST(Gpu, CouplingCostAtPapersResolution) {
+  SKIP_WITHOUT_GPU();
+  const int threads = omp_get_max_threads();
+  double rig_ratio = 0;
+  for (const bool device_markers : {false, true}) {
+    Scene s;
+    s.fluid = make_fluid({{"cells", std::vector<std::int64_t>{200, 200, 50}}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}},
+                         threads, Backend::Cuda);
+    auto fish = std::make_unique<fish::FishBody>(rheo::test::make_config(fish::fish_body_schema(), "body", {}), Context{});
+    fish::FishBody* body = fish.get();
+    s.bodies.push_back(std::move(fish));
+    s.coupler = make_coupler({}, threads);
+    s.coupler->set_device_markers(device_markers);
+    attach(s);
+    s.fluid->set_flow(Flow{0, 0.2});
+    s.fluid->reset(1);
+    body->set_joint_torques(std::vector<double>{0.01, -0.01, 0.01, -0.01});
+    for (int i = 0; i < 50; ++i) s.step();
+    s.fluid->synchronize();
+    using clock = std::chrono::steady_clock;
+    const int n = device_markers ? 500 : 200;
+    double fluid_s = 0, markers_s = 0, exchange_s = 0, body_s = 0, solve_ms = 0;
+    for (int i = 0; i < n; ++i) {
+      auto t0 = clock::now();
+      body->update_markers();
+      auto t1 = clock::now();
+      s.coupler->exchange();
+      s.fluid->synchronize();
+      auto t2 = clock::now();
+      s.fluid->step();
+      s.fluid->synchronize();
+      auto t3 = clock::now();
+      body->step(0.004);
+      auto t4 = clock::now();
+      markers_s += std::chrono::duration<double>(t1 - t0).count();
+      exchange_s += std::chrono::duration<double>(t2 - t1).count();
+      fluid_s += std::chrono::duration<double>(t3 - t2).count();
+      body_s += std::chrono::duration<double>(t4 - t3).count();
+      const auto d = s.coupler->diagnostics();
+      if (d.count("coupled_solve_ms")) solve_ms += d.at("coupled_solve_ms");
+    }
+    const double ratio = (markers_s + exchange_s + body_s) / fluid_s;
+    std::printf("per step at 200x200x50, 10000 markers, %s: fluid %.4f ms, markers %.4f ms, exchange %.4f ms (of it the body's coupled "
+                "solve %.4f ms), body %.4f ms; (coupling + body) / fluid = %.1f%%\n",
+                device_markers ? "markers on the device" : "per-marker path", 1e3 * fluid_s / n, 1e3 * markers_s / n, 1e3 * exchange_s / n,
+                solve_ms / n, 1e3 * body_s / n, 100 * ratio);
+    if (device_markers) {
+      EXPECT_TRUE(s.coupler->device_markers_active());
+      rig_ratio = ratio;
+    }
+  }
+  EXPECT_LE(rig_ratio, 0.15);
 }
 
 // Hand experiment on the GPU host (run with --gtest_also_run_disabled_tests): the gait-driven fish

@@ -54,11 +54,18 @@ class Ibm final : public Coupler {
   const std::vector<std::vector<Wrench>>& wrenches() const { return wrenches_; }
   const Markers& markers() const { return m_; }
   double last_exchange_seconds() const { return seconds_; }
+  // Device fluid: markers of bodies with a skinning rig (and implicit coupling) live on the GPU
+  // (only link frames and per-link sums cross; ibm_cuda.cu). Off: the per-marker path (tests
+  // compare the two).
+  void set_device_markers(bool on) { device_markers_ = on; }
+  bool device_markers_active() const { return device_rig_active_; }
 
  private:
   void gather_markers();
   void exchange_host();
   void exchange_device();
+  bool exchange_device_rig();      // the markers-on-device path; false when the bodies do not allow it
+  void exchange_device_markers();  // the per-marker device path
   void reduce_wrenches();
   std::vector<double> body_gains();
   void solve_implicit_bodies();
@@ -84,6 +91,7 @@ class Ibm final : public Coupler {
   double seconds_ = 0;
   struct Device;
   Device* device_ = nullptr;  // CUDA buffers when the fluid lives on the device
+  bool device_markers_ = true, device_rig_active_ = false;
 };
 
 // Host kernels on lattice fields (exposed for tests): interpolation of a vector field

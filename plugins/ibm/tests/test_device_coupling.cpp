@@ -1,0 +1,181 @@
+// What the coupler's GPU path (ibm_cuda.cu) relies on, checked on the host (label unit, no GPU):
+// the shared skinning function (rheo/skinning.hpp) that moves the markers in the kernels gives the
+// body's own markers, and the per-link reduction of the implicit coupling (skinning::add_attached,
+// summed in the kernel's block order) solved by FishBody::solve_coupled_step_reduced gives the
+// same step as the per-marker FishBody::solve_coupled_step.
+#include <rheo_fish/bodies.hpp>
+#include <rheo/skinning.hpp>
+
+#include "../../fish_body/tests/test_config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+using namespace rheo;
+using namespace rheo::fish;
+
+namespace {
+
+FishBody make_fish(const char* root, std::int64_t markers = 2000) {
+  return FishBody(test::make_config(fish_body_schema(), "body",
+                                    {{"markers", markers}, {"root", std::string(root)}, {"position", std::vector<double>{0.3, -0.1, 0.05}},
+                                     {"heading", 0.7}}),
+                  Context{});
+}
+
+// A bent, moving fish: random generalized velocities, joints at random angles within their limits.
+void randomize(FishBody& fish, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  VecX q = fish.q(), v = fish.v();
+  const std::size_t root_q = std::size_t(q.size()) - (fish.num_links() - 1);
+  for (std::size_t k = root_q; k < std::size_t(q.size()); ++k) q[Eigen::Index(k)] = 0.1 * u(rng);
+  for (Eigen::Index k = 0; k < v.size(); ++k) v[k] = 0.5 * u(rng);
+  fish.set_generalized_state(q, v);
+  fish.update_markers();
+}
+
+// Skinned velocities (and positions) of every marker from link frames, as the kernels compute them.
+void skin_from_frames(const Body::SkinningRig& rig, const std::vector<double>& frames, std::vector<double>* x, std::vector<double>& u) {
+  const std::size_t n = rig.count;
+  if (x) x->assign(3 * n, 0.0);
+  u.assign(3 * n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    double xi[3] = {0, 0, 0}, ui[3] = {0, 0, 0};
+    for (int s = 0; s < 2; ++s) {
+      const std::int32_t k = rig.link[2 * i + std::size_t(s)];
+      if (k < 0) continue;
+      skinning::add_point(&frames[std::size_t(k) * skinning::kFrameDoubles], rig.offset + 6 * i + 3 * std::size_t(s),
+                          rig.weight[2 * i + std::size_t(s)], x ? xi : nullptr, ui);
+    }
+    for (int d = 0; d < 3; ++d) {
+      if (x) (*x)[std::size_t(d) * n + i] = xi[d];
+      u[std::size_t(d) * n + i] = ui[d];
+    }
+  }
+}
+
+}  // namespace
+
+// The markers the body reports (update_markers: skinning::add_point on the host) against the same
+// formula written out with Eigen from the rig and the link frames: R c + o and v + omega x R c.
+// Both evaluate the same products in the same order: equal to the last bit is expected; 1e-15 m
+// (a few ulps of the 1 m coordinates) is allowed for the compiler's freedom with Eigen's kernels.
+TEST(DeviceCouplingHost, SharedSkinningMatchesTheBodysMarkers) {
+  std::mt19937_64 rng(3);
+  for (const char* root : {"planar", "free"}) {
+    FishBody fish = make_fish(root);
+    randomize(fish, rng);
+    const MarkerView m = fish.markers();
+    const Body::SkinningRig rig = fish.skinning_rig();
+    ASSERT_EQ(rig.count, m.count);
+    std::vector<double> frames(fish.num_links() * skinning::kFrameDoubles);
+    fish.link_frames(frames);
+    double worst_x = 0, worst_u = 0;
+    for (std::size_t i = 0; i < m.count; ++i) {
+      Eigen::Vector3d x = Eigen::Vector3d::Zero(), u = Eigen::Vector3d::Zero();
+      double wsum = 0;
+      for (int s = 0; s < 2; ++s) {
+        const std::int32_t k = rig.link[2 * i + std::size_t(s)];
+        if (k < 0) continue;
+        const double* f = &frames[std::size_t(k) * skinning::kFrameDoubles];
+        const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(f);
+        const Eigen::Vector3d arm = R * Eigen::Vector3d(rig.offset + 6 * i + 3 * std::size_t(s));
+        const double w = rig.weight[2 * i + std::size_t(s)];
+        wsum += w;
+        x += w * (Eigen::Vector3d(f + skinning::kOrigin) + arm);
+        u += w * (Eigen::Vector3d(f + skinning::kOriginVelocity) + Eigen::Vector3d(f + skinning::kOmega).cross(arm));
+      }
+      ASSERT_NEAR(wsum, 1.0, 1e-12);
+      worst_x = std::max({worst_x, std::abs(x.x() - m.x[i]), std::abs(x.y() - m.y[i]), std::abs(x.z() - m.z[i])});
+      worst_u = std::max({worst_u, std::abs(u.x() - m.vx[i]), std::abs(u.y() - m.vy[i]), std::abs(u.z() - m.vz[i])});
+    }
+    std::printf("%s root: markers vs Eigen formula: position %.3g m, velocity %.3g m/s\n", root, worst_x, worst_u);
+    EXPECT_LE(worst_x, 1e-15);
+    EXPECT_LE(worst_u, 1e-15);
+    // The frames move the markers: a non-trivial state (bent, moving).
+    double speed = 0;
+    for (std::size_t i = 0; i < m.count; ++i) speed = std::max(speed, std::hypot(m.vx[i], m.vy[i]));
+    EXPECT_GT(speed, 0.05);
+  }
+}
+
+// The reduced coupled step against the per-marker one: the same fluid masses mu_i and velocities
+// u*_i (20 x the fish's mass, random), reduced per link as the kernel does (skinning::add_attached
+// per marker piece, blocks of 128 markers summed in a tree, blocks summed in order), solved by
+// solve_coupled_step_reduced; the returned end frames skinned give the markers' U_i. Both forms
+// run the same dynamics from the same per-link sums up to summation order, so U_i and the
+// committed states agree to rounding: 1e-12 relative to the largest marker speed (measured: ~1e-15).
+TEST(DeviceCouplingHost, ReducedSolveEqualsPerMarkerSolve) {
+  std::mt19937_64 rng(11);
+  for (const char* root : {"planar", "free"}) {
+    FishBody a = make_fish(root), b = make_fish(root);
+    randomize(a, rng);
+    b.set_generalized_state(a.q(), a.v());
+    for (FishBody* f : {&a, &b}) {
+      f->set_joint_torques(std::vector<double>{0.01, -0.02, 0.015, -0.005});
+      f->update_markers();
+    }
+    const std::size_t n = a.markers().count, links = a.num_links();
+    std::uniform_real_distribution<double> u(-1.0, 1.0), w(0.5, 1.5);
+    std::vector<double> mu(n), u_star(3 * n), u_end(3 * n);
+    double sum = 0;
+    for (auto& m : mu) sum += (m = w(rng));
+    for (auto& m : mu) m *= 20.0 * a.mass() / sum;
+    for (auto& x : u_star) x = 0.2 * u(rng);
+    a.solve_coupled_step(0.004, mu, u_star, u_end);
+
+    const Body::SkinningRig rig = b.skinning_rig();
+    std::vector<double> frames(links * skinning::kFrameDoubles), end(links * skinning::kFrameDoubles);
+    b.link_frames(frames);
+    const std::size_t per = skinning::kAttachedDoubles, block = 128;
+    std::vector<double> attached(links * per, 0.0);
+    for (std::size_t first = 0; first < n; first += block) {
+      // One block: each marker's pieces, then a pairwise tree over the block (the kernel's shuffles).
+      std::vector<double> lanes(block * links * per, 0.0);
+      for (std::size_t i = first; i < std::min(n, first + block); ++i) {
+        const double ui[3] = {u_star[i], u_star[n + i], u_star[2 * n + i]};
+        for (int s = 0; s < 2; ++s) {
+          const std::int32_t k = rig.link[2 * i + std::size_t(s)];
+          if (k < 0) continue;
+          skinning::add_attached(&frames[std::size_t(k) * skinning::kFrameDoubles], rig.offset + 6 * i + 3 * std::size_t(s),
+                                 mu[i] * rig.weight[2 * i + std::size_t(s)], ui, &lanes[((i - first) * links + std::size_t(k)) * per]);
+        }
+      }
+      for (std::size_t width = block / 2; width > 0; width /= 2)
+        for (std::size_t t = 0; t < width; ++t)
+          for (std::size_t j = 0; j < links * per; ++j) lanes[t * links * per + j] += lanes[(t + width) * links * per + j];
+      for (std::size_t j = 0; j < links * per; ++j) attached[j] += lanes[j];
+    }
+    b.solve_coupled_step_reduced(0.004, attached, end);
+    std::vector<double> u_reduced;
+    skin_from_frames(rig, end, nullptr, u_reduced);
+
+    double vmax = 0, worst = 0;
+    for (std::size_t j = 0; j < 3 * n; ++j) {
+      vmax = std::max(vmax, std::abs(u_end[j]));
+      worst = std::max(worst, std::abs(u_end[j] - u_reduced[j]));
+    }
+    a.step(0.004);
+    b.step(0.004);
+    const double dq = (a.q() - b.q()).cwiseAbs().maxCoeff(), dv = (a.v() - b.v()).cwiseAbs().maxCoeff();
+    std::printf("%s root: reduced vs per-marker: marker velocity %.3g of %.3g m/s, state q %.3g, v %.3g\n", root, worst, vmax, dq, dv);
+    EXPECT_GT(vmax, 0.01);  // the step moved the markers (else equality proves nothing)
+    EXPECT_LE(worst, 1e-12 * vmax);
+    EXPECT_LE(dq, 1e-12);
+    EXPECT_LE(dv, 1e-12 * std::max(1.0, a.v().cwiseAbs().maxCoeff()));
+  }
+}
+
+// Bad input is refused with a message, not a crash.
+TEST(DeviceCouplingHost, ReducedSolveRejectsWrongSizes) {
+  FishBody fish = make_fish("planar", 300);
+  std::vector<double> attached(fish.num_links() * skinning::kAttachedDoubles, 0.0), end(3);
+  EXPECT_THROW(fish.solve_coupled_step_reduced(0.004, attached, end), Error);
+  std::vector<double> frames(2);
+  EXPECT_THROW(fish.link_frames(frames), Error);
+}
