@@ -170,12 +170,13 @@ void Ibm::gather_markers() {
 void Ibm::exchange() {
   if (!fluid_) throw Error("ibm: exchange() before attach()");
   const auto t0 = std::chrono::steady_clock::now();
-  gather_markers();
-  if (fluid_->velocity().space == MemorySpace::Device)
-    exchange_device();
-  else
+  if (fluid_->velocity().space == MemorySpace::Device) {
+    exchange_device();  // ibm_cuda.cu: gathers the markers (skinned on the device where bodies allow) and the wrenches
+  } else {
+    gather_markers();
     exchange_host();
-  reduce_wrenches();
+    reduce_wrenches();
+  }
   seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   diagnostics_["exchange_ms"] = 1e3 * seconds_;
 }
