@@ -67,14 +67,7 @@ TEST(LbmCpuValidation, UniformInflowFromFourDirectionsAndOblique) {
     std::printf("inflow 0.3 m/s toward %.3f rad: deviation after one crossing %.2e; pulse energy", dir, r.max_deviation);
     for (double e : r.pulse_energy) std::printf(" %.3e", e);
     std::printf("\n");
-    EXPECT_LT(r.max_deviation, val::kInflowMaxDeviation) << dir;
-    ASSERT_EQ(r.pulse_energy.size(), 6u);
-    // Nothing that grows: the disturbance energy falls from each half-crossing to the next
-    // once the pulse has been carried out, and after three crossings is below 1% of the first
-    // sample (an outflow reflecting a fraction R of the energy per passage would keep >= R).
-    for (std::size_t k = 1; k < r.pulse_energy.size(); ++k)
-      EXPECT_LT(r.pulse_energy[k], r.pulse_energy[k - 1]) << dir << " sample " << k;
-    EXPECT_LT(r.pulse_energy.back(), 0.01 * r.pulse_energy.front()) << dir;
+    EXPECT_EQ(val::uniform_inflow_failure(r), "") << dir;
   }
 }
 

@@ -171,6 +171,20 @@ double periodic_mass_drift(const Backend& b, int steps) {
   return worst;
 }
 
+std::string uniform_inflow_failure(const InflowResult& r) {
+  if (!(r.max_deviation < kInflowMaxDeviation))
+    return "deviation " + std::to_string(r.max_deviation) + " >= " + std::to_string(kInflowMaxDeviation);
+  if (r.pulse_energy.size() != 6) return std::to_string(r.pulse_energy.size()) + " pulse samples, expected 6";
+  for (std::size_t k = 1; k < r.pulse_energy.size(); ++k)
+    if (!(r.pulse_energy[k] < r.pulse_energy[k - 1]))
+      return "pulse energy grew at half-crossing " + std::to_string(k + 1) + ": " + std::to_string(r.pulse_energy[k]) +
+             " after " + std::to_string(r.pulse_energy[k - 1]);
+  if (!(r.pulse_energy.back() < 0.01 * r.pulse_energy.front()))
+    return "pulse energy kept " + std::to_string(r.pulse_energy.back() / r.pulse_energy.front()) +
+           " of its first sample after three crossings (>= 0.01)";
+  return {};
+}
+
 InflowResult uniform_inflow(const Backend& b, double direction, double speed) {
   Overrides o;
   o.push_back({"cells", cells_value(32, 32, 8)});

@@ -61,13 +61,7 @@ TEST(LbmCudaValidation, UniformInflowFromFourDirectionsAndOblique) {
     std::printf("inflow 0.3 m/s toward %.3f rad on lbm_cuda: deviation %.2e; pulse energy", dir, r.max_deviation);
     for (double e : r.pulse_energy) std::printf(" %.3e", e);
     std::printf("\n");
-    EXPECT_LT(r.max_deviation, val::kInflowMaxDeviation) << dir;
-    ASSERT_EQ(r.pulse_energy.size(), 6u);
-    // As in lbm_cpu's test: the disturbance energy falls from each half-crossing to the next and
-    // ends below 1% of the first sample (a reflecting outflow would keep a fixed fraction).
-    for (std::size_t k = 1; k < r.pulse_energy.size(); ++k)
-      EXPECT_LT(r.pulse_energy[k], r.pulse_energy[k - 1]) << dir << " sample " << k;
-    EXPECT_LT(r.pulse_energy.back(), 0.01 * r.pulse_energy.front()) << dir;
+    EXPECT_EQ(val::uniform_inflow_failure(r), "") << dir;  // the criteria lbm_cpu's test asserts
   }
 }
 

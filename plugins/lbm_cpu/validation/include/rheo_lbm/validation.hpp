@@ -61,6 +61,11 @@ struct InflowResult {
   int crossing_steps = 0;
 };
 InflowResult uniform_inflow(const Backend& b, double direction, double speed = 0.3);
+// Empty when the result passes, else why not: the deviation below kInflowMaxDeviation, and a
+// pulse carried out rather than kept: its energy falls from each half-crossing to the next and
+// ends below 1% of the first sample (an outflow reflecting a fraction R of the energy per
+// passage would keep >= R). Both backends' tests assert this one verdict.
+std::string uniform_inflow_failure(const InflowResult& r);
 
 // The paper's setup (dx 0.02, dt 0.004, nu 1e-6, inflow 0.59 m/s toward +x, default collision)
 // with a stand-in for a swimming fish: a force blob of fish size (ellipsoid 0.32 x 0.05 x 0.08 m,
