@@ -245,6 +245,7 @@ std::vector<Vec6> Model::velocities(const VecX& q, const VecX& v) const {
 // vectors or the identity, so U = IA S is a column, D a scalar; transforms applied in 3x3 blocks.
 VecX Model::forward_dynamics(const VecX& q, const VecX& v, const VecX& tau,
                              const std::vector<Vec6>& f_ext) const {
+  if (planar()) return planar_forward_dynamics(q, v, tau, f_ext);
   const int n = num_bodies();
   Workspace& w = workspace;
   w.resize(n);
@@ -302,6 +303,7 @@ VecX Model::forward_dynamics(const VecX& q, const VecX& v, const VecX& tau,
 }
 
 MatX Model::mass_matrix(const VecX& q) const {
+  if (planar()) return planar_mass_matrix(q);
   const int n = num_bodies();
   Workspace& w = workspace;
   w.resize(n);
@@ -332,6 +334,7 @@ MatX Model::mass_matrix(const VecX& q) const {
 }
 
 VecX Model::bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f_ext) const {
+  if (planar()) return planar_bias_forces(q, v, f_ext);
   const int n = num_bodies();
   Workspace& w = workspace;
   w.resize(n);
@@ -356,6 +359,174 @@ VecX Model::bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f
     else
       C.segment<6>(iv_[i]) = w.pA[i];
     if (bodies_[i].parent >= 0) w.pA[bodies_[i].parent] += transform_force_transpose(w.Xup[i], w.pA[i]);
+  }
+  return C;
+}
+
+// ---- Planar fast path --------------------------------------------------------------------------
+// A tree whose joints are all x/y slides and z hinges, with tree rotations about z, moves in the
+// plane: its motion vectors stay in span(omega_z, v_x, v_y), which every transform and cross
+// product maps into itself, and the joint-space equations only see the 3x3 block of each spatial
+// inertia on those coordinates (the out-of-plane moments are taken by the joints). ABA, CRBA and
+// RNEA then run on 3-vectors and 3x3 inertias: the same equations, ~8x fewer operations.
+namespace {
+using Vec2 = Eigen::Vector2d;
+using Mat2 = Eigen::Matrix2d;
+
+// Planar motion transform: omega' = omega, v' = E v + omega d.
+struct PlanarTransform {
+  Mat2 E;
+  Vec2 d;
+};
+PlanarTransform planar_of(const Transform& X) {
+  PlanarTransform P;
+  P.E = X.E.topLeftCorner<2, 2>();
+  P.d = P.E * Vec2(-X.r.y(), X.r.x());
+  return P;
+}
+Vec3 planar_motion(const PlanarTransform& X, const Vec3& m) {
+  Vec3 out;
+  out[0] = m[0];
+  out.tail<2>() = X.E * m.tail<2>() + m[0] * X.d;
+  return out;
+}
+Vec3 planar_force_transpose(const PlanarTransform& X, const Vec3& f) {
+  Vec3 out;
+  out[0] = f[0] + X.d.dot(f.tail<2>());
+  out.tail<2>() = X.E.transpose() * f.tail<2>();
+  return out;
+}
+Mat3 planar_inertia_transpose(const PlanarTransform& X, const Mat3& A) {
+  Mat3 Xp;
+  Xp << 1, 0, 0, X.d[0], X.E(0, 0), X.E(0, 1), X.d[1], X.E(1, 0), X.E(1, 1);
+  return Xp.transpose() * A * Xp;
+}
+Vec3 planar_motion_cross(const Vec3& v, const Vec3& m) { return Vec3(0, v[2] * m[0] - v[0] * m[2], -v[1] * m[0] + v[0] * m[1]); }
+Vec3 planar_force_cross(const Vec3& v, const Vec3& f) { return Vec3(v[1] * f[2] - v[2] * f[1], -v[0] * f[2], v[0] * f[1]); }
+// The planar coordinates of a spatial motion/force vector and inertia: indices 2 (z rotation), 3, 4.
+Vec3 planar_part(const Vec6& v) { return Vec3(v[2], v[3], v[4]); }
+Mat3 planar_part(const Mat6& I) { return I.block<3, 3>(2, 2); }
+
+struct PlanarWorkspace {
+  std::vector<PlanarTransform> X;
+  std::vector<Mat3> IA;
+  std::vector<Vec3> vel, c, pA, a, U;
+  std::vector<double> D, u;
+  void resize(int n) {
+    const std::size_t m = std::size_t(n);
+    if (X.size() >= m) return;
+    X.resize(m);
+    IA.resize(m);
+    vel.resize(m);
+    c.resize(m);
+    pA.resize(m);
+    a.resize(m);
+    U.resize(m);
+    D.resize(m);
+    u.resize(m);
+  }
+};
+thread_local PlanarWorkspace planar_workspace;
+
+int planar_axis(JointType t) { return t == JointType::Rz ? 0 : t == JointType::Px ? 1 : 2; }
+}  // namespace
+
+bool Model::planar() const {
+  if (!planar_path_ || bodies_.empty()) return false;
+  for (const BodySpec& b : bodies_) {
+    if (b.joint != JointType::Px && b.joint != JointType::Py && b.joint != JointType::Rz) return false;
+    const Mat3& E = b.tree.E;
+    if (E(2, 2) != 1.0 || E(0, 2) != 0.0 || E(1, 2) != 0.0 || E(2, 0) != 0.0 || E(2, 1) != 0.0) return false;
+  }
+  return true;
+}
+
+void Model::planar_velocities(const VecX& q, const VecX& v) const {
+  PlanarWorkspace& w = planar_workspace;
+  const int n = num_bodies();
+  w.resize(n);
+  for (int i = 0; i < n; ++i) {
+    w.X[i] = planar_of(parent_transform(i, q));
+    Vec3 vJ = Vec3::Zero();
+    vJ[planar_axis(bodies_[i].joint)] = v[iv_[i]];
+    const int p = bodies_[i].parent;
+    w.vel[i] = p < 0 ? vJ : Vec3(planar_motion(w.X[i], w.vel[p]) + vJ);
+    w.c[i] = planar_motion_cross(w.vel[i], vJ);
+  }
+}
+
+VecX Model::planar_forward_dynamics(const VecX& q, const VecX& v, const VecX& tau, const std::vector<Vec6>& f_ext) const {
+  PlanarWorkspace& w = planar_workspace;
+  const int n = num_bodies();
+  planar_velocities(q, v);
+  for (int i = 0; i < n; ++i) {
+    const Mat3 I = planar_part(bodies_[i].inertia);
+    w.IA[i] = I;
+    w.pA[i] = planar_force_cross(w.vel[i], I * w.vel[i]);
+    if (!f_ext.empty()) w.pA[i] -= planar_part(f_ext[i]);
+  }
+  for (int i = n - 1; i >= 0; --i) {
+    const int ax = planar_axis(bodies_[i].joint), p = bodies_[i].parent;
+    w.U[i] = w.IA[i].col(ax);
+    w.D[i] = w.U[i][ax];
+    w.u[i] = tau[iv_[i]] - w.pA[i][ax];
+    if (p < 0) continue;
+    const Mat3 Ia = w.IA[i] - w.U[i] * (w.U[i].transpose() / w.D[i]);
+    const Vec3 pa = w.pA[i] + Ia * w.c[i] + w.U[i] * (w.u[i] / w.D[i]);
+    w.IA[p] += planar_inertia_transpose(w.X[i], Ia);
+    w.pA[p] += planar_force_transpose(w.X[i], pa);
+  }
+  VecX qdd(nv_);
+  for (int i = 0; i < n; ++i) {
+    const int ax = planar_axis(bodies_[i].joint), p = bodies_[i].parent;
+    const Vec3 a_prime = p < 0 ? w.c[i] : Vec3(planar_motion(w.X[i], w.a[p]) + w.c[i]);
+    const double qdd_i = (w.u[i] - w.U[i].dot(a_prime)) / w.D[i];
+    qdd[iv_[i]] = qdd_i;
+    w.a[i] = a_prime;
+    w.a[i][ax] += qdd_i;
+  }
+  return qdd;
+}
+
+MatX Model::planar_mass_matrix(const VecX& q) const {
+  PlanarWorkspace& w = planar_workspace;
+  const int n = num_bodies();
+  w.resize(n);
+  for (int i = 0; i < n; ++i) {
+    w.X[i] = planar_of(parent_transform(i, q));
+    w.IA[i] = planar_part(bodies_[i].inertia);
+  }
+  for (int i = n - 1; i >= 0; --i)
+    if (bodies_[i].parent >= 0) w.IA[bodies_[i].parent] += planar_inertia_transpose(w.X[i], w.IA[i]);
+  MatX M = MatX::Zero(nv_, nv_);
+  for (int i = 0; i < n; ++i) {
+    Vec3 F = w.IA[i].col(planar_axis(bodies_[i].joint));
+    M(iv_[i], iv_[i]) = F[planar_axis(bodies_[i].joint)];
+    int j = i;
+    while (bodies_[j].parent >= 0) {
+      F = planar_force_transpose(w.X[j], F);
+      j = bodies_[j].parent;
+      M(iv_[j], iv_[i]) = M(iv_[i], iv_[j]) = F[planar_axis(bodies_[j].joint)];
+    }
+  }
+  return M;
+}
+
+VecX Model::planar_bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f_ext) const {
+  PlanarWorkspace& w = planar_workspace;
+  const int n = num_bodies();
+  planar_velocities(q, v);
+  for (int i = 0; i < n; ++i) {
+    const int p = bodies_[i].parent;
+    w.a[i] = (p < 0 ? Vec3(Vec3::Zero()) : planar_motion(w.X[i], w.a[p])) + w.c[i];
+    const Mat3 I = planar_part(bodies_[i].inertia);
+    w.pA[i] = I * w.a[i] + planar_force_cross(w.vel[i], I * w.vel[i]);
+    if (!f_ext.empty()) w.pA[i] -= planar_part(f_ext[i]);
+  }
+  VecX C(nv_);
+  for (int i = n - 1; i >= 0; --i) {
+    C[iv_[i]] = w.pA[i][planar_axis(bodies_[i].joint)];
+    if (bodies_[i].parent >= 0) w.pA[bodies_[i].parent] += planar_force_transpose(w.X[i], w.pA[i]);
   }
   return C;
 }

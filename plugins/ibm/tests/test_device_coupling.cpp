@@ -179,3 +179,45 @@ TEST(DeviceCouplingHost, ReducedSolveRejectsWrongSizes) {
   std::vector<double> frames(2);
   EXPECT_THROW(fish.link_frames(frames), Error);
 }
+
+// The body's planar fast path (articulated.cpp: ABA, CRBA, RNEA on (omega_z, v_x, v_y) for trees
+// of x/y slides and z hinges) against the general 6-D recursions on the same planar fish, with
+// link inertias that carry out-of-plane terms (point masses off the link's plane, as the attached
+// fluid adds) and random external wrenches with out-of-plane parts. The same equations in another
+// order of operations: 1e-12 relative (measured ~1e-15).
+TEST(DeviceCouplingHost, PlanarDynamicsPathMatchesTheGeneralPath) {
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  FishBody fish = make_fish("planar", 300);
+  Model planar = fish.model(), general = fish.model();
+  general.set_planar_path(false);
+  ASSERT_TRUE(planar.planar());
+  ASSERT_FALSE(general.planar());
+  for (int b = 0; b < planar.num_bodies(); ++b) {
+    if (planar.body(b).inertia.isZero()) continue;  // the massless root slides stay massless
+    Mat6 extra = Mat6::Zero();
+    for (int k = 0; k < 3; ++k) extra += spatial_inertia(0.01 * (1.5 + u(rng)), Vec3(0.05 * u(rng), 0.01 * u(rng), 0.02 * u(rng)), Mat3::Zero());
+    planar.body(b).inertia += extra;
+    general.body(b).inertia += extra;
+  }
+  double worst_a = 0, worst_m = 0, worst_c = 0;
+  for (int trial = 0; trial < 5; ++trial) {
+    VecX q = planar.neutral_configuration(), v(planar.nv()), tau(planar.nv());
+    for (Eigen::Index k = 0; k < q.size(); ++k) q[k] = 0.4 * u(rng);
+    for (Eigen::Index k = 0; k < v.size(); ++k) v[k] = u(rng);
+    for (Eigen::Index k = 0; k < tau.size(); ++k) tau[k] = 0.01 * u(rng);
+    std::vector<Vec6> f(std::size_t(planar.num_bodies()));
+    for (auto& x : f)
+      for (int k = 0; k < 6; ++k) x[k] = 0.01 * u(rng);
+    const VecX a_fast = planar.forward_dynamics(q, v, tau, f), a_ref = general.forward_dynamics(q, v, tau, f);
+    const MatX M_fast = planar.mass_matrix(q), M_ref = general.mass_matrix(q);
+    const VecX C_fast = planar.bias_forces(q, v, f), C_ref = general.bias_forces(q, v, f);
+    worst_a = std::max(worst_a, (a_fast - a_ref).cwiseAbs().maxCoeff() / a_ref.cwiseAbs().maxCoeff());
+    worst_m = std::max(worst_m, (M_fast - M_ref).cwiseAbs().maxCoeff() / M_ref.cwiseAbs().maxCoeff());
+    worst_c = std::max(worst_c, (C_fast - C_ref).cwiseAbs().maxCoeff() / C_ref.cwiseAbs().maxCoeff());
+  }
+  std::printf("planar vs general path: accelerations %.3g, mass matrix %.3g, bias %.3g (relative)\n", worst_a, worst_m, worst_c);
+  EXPECT_LT(worst_a, 1e-12);
+  EXPECT_LT(worst_m, 1e-12);
+  EXPECT_LT(worst_c, 1e-12);
+}

@@ -91,6 +91,12 @@ class Model {
   VecX configuration_rate(const VecX& q, const VecX& v) const;
   void normalize(VecX& q) const;  // renormalize free-joint quaternions
 
+  // Trees of x/y slides and z hinges (tree rotations about z) move in the plane: forward dynamics,
+  // mass matrix and bias forces then run on the planar coordinates (omega_z, v_x, v_y), the same
+  // equations in 3x3 blocks. On by default; off forces the general path (tests compare the two).
+  void set_planar_path(bool on) { planar_path_ = on; }
+  bool planar() const;  // the planar path applies (and is on)
+
  private:
   struct JointKinematics {
     Transform XJ;
@@ -102,6 +108,11 @@ class Model {
   // Single-axis joints: the motion subspace is unit vector `axis` (0-2 rotation, 3-5 translation);
   // -1 for a free joint (S = identity).
   std::vector<int> axis_;
+  bool planar_path_ = true;
+  void planar_velocities(const VecX& q, const VecX& v) const;  // into the planar workspace
+  VecX planar_forward_dynamics(const VecX& q, const VecX& v, const VecX& tau, const std::vector<Vec6>& f_ext) const;
+  MatX planar_mass_matrix(const VecX& q) const;
+  VecX planar_bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f_ext) const;
 
   std::vector<BodySpec> bodies_;
   std::vector<int> iq_, iv_;
