@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 
+#include <cmath>
 #include <stdexcept>
 
 namespace rheo::fish {
@@ -144,6 +145,23 @@ int joint_axis(JointType t) {
 Transform Model::parent_transform(int i, const VecX& q) const {
   const JointType t = bodies_[i].joint;
   const int iq = iq_[i];
+  const Transform& tree = bodies_[i].tree;
+  if (t != JointType::Free && tree.E == Mat3::Identity()) {
+    // The common case (every joint of the fish): XJ * tree without the 3x3 products.
+    Transform X;
+    X.r = tree.r;
+    if (t == JointType::Px || t == JointType::Py || t == JointType::Pz) {
+      X.r[int(t) - int(JointType::Px)] += q[iq];
+    } else {
+      const int axis = int(t) - int(JointType::Rx), a = (axis + 1) % 3, b = (axis + 2) % 3;
+      const double c = std::cos(q[iq]), s = std::sin(q[iq]);
+      X.E(a, a) = c;  // rotation_about(axis, q)^T
+      X.E(a, b) = s;
+      X.E(b, a) = -s;
+      X.E(b, b) = c;
+    }
+    return X;
+  }
   Transform XJ;
   switch (t) {
     case JointType::Px:
