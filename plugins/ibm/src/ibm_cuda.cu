@@ -173,7 +173,7 @@ struct Rig {
   int links;
 };
 struct RigMarkers {
-  double *X, *Y, *Z, *us, *vs, *ws, *S, *Fx, *Fy, *Fz, *U, *V, *W;
+  double *X, *Y, *Z, *us, *vs, *ws, *S, *Fx, *Fy, *Fz, *U, *V, *W, *slip2;
 };
 struct Scales {
   double origin[3], dx, vs, cell_mass, relaxation, to_newton;
@@ -218,45 +218,102 @@ __device__ inline void finish_blocks(const double* partial, int count, double* o
   if (threadIdx.x == 0) *ticket = 0;
 }
 
+// Stencil work runs on 16 lanes per marker (kLanes; a half warp): lane (b, c) = (lane % 4,
+// lane / 4) takes the stencil's row of 4 (3) x cells at y offset b, z offset c, with the same
+// weights as delta::for_each_stencil_cell; the lanes' sums meet in a fixed butterfly (every lane
+// gets the same bits). 16 x more threads than markers keep the GPU's latency hidden.
+constexpr int kLanes = 16;
+template <class Visit>
+__device__ inline void for_lane_cells(bool peskin, const Dims& g, double X, double Y, double Z, int lane, Visit&& visit) {
+  const int support = peskin ? 4 : 3;
+  const int b = lane & 3, c = lane >> 2;
+  if (b >= support || c >= support) return;
+  const delta::Stencil1 sy = delta::stencil(peskin, Y), sz = delta::stencil(peskin, Z);
+  const int y = sy.first + b, z = sz.first + c;
+  if (y < 0 || y >= g.ny || z < 0 || z >= g.nz) return;
+  const double wyz = sy.w[b] * sz.w[c];
+  const delta::Stencil1 sx = delta::stencil(peskin, X);
+  const unsigned long long row = (unsigned long long)g.nx * ((unsigned long long)y + (unsigned long long)g.ny * (unsigned long long)z);
+  for (int a = 0; a < support; ++a) {
+    const int x = sx.first + a;
+    if (x < 0 || x >= g.nx) continue;
+    visit(row + (unsigned long long)x, sx.w[a] * wyz);
+  }
+}
+__device__ inline double lane_sum(double v) {
+  for (int o = kLanes / 2; o > 0; o >>= 1) v += __shfl_xor_sync(0xffffffffu, v, o, kLanes);
+  return v;
+}
+// Marker and lane of this thread in a lane kernel.
+__device__ inline void marker_lane(std::size_t& i, int& lane) {
+  const std::size_t t = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  i = t / kLanes;
+  lane = int(t % kLanes);
+}
+
 // Positions by skinning, predicted momentum m* = I[u + f/2], the volumes spread for the overlap.
 __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* u,
                                    const float* f, float* scratch) {
-  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
-  if (i >= rig.n) return;
-  double x[3] = {0, 0, 0};
-  for (int s = 0; s < 2; ++s) {
-    const int k = rig.link[2 * i + s];
-    if (k >= 0) skinning::add_point(&frames.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], rig.weight[2 * i + s], x, nullptr);
+  std::size_t i;
+  int lane;
+  marker_lane(i, lane);
+  const bool active = i < rig.n;
+  double X = 0, Y = 0, Z = 0, acc[6] = {0, 0, 0, 0, 0, 0};
+  if (active) {
+    double x[3] = {0, 0, 0};
+    for (int s = 0; s < 2; ++s) {
+      const int k = rig.link[2 * i + s];
+      if (k >= 0) skinning::add_point(&frames.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], rig.weight[2 * i + s], x, nullptr);
+    }
+    X = (x[0] - sc.origin[0]) / sc.dx;
+    Y = (x[1] - sc.origin[1]) / sc.dx;
+    Z = (x[2] - sc.origin[2]) / sc.dx;
+    for_lane_cells(peskin, g, X, Y, Z, lane, [&](unsigned long long idx, double w) {
+      for (int d = 0; d < 3; ++d) {
+        acc[d] += w * double(u[std::size_t(d) * g.stride + idx]);
+        acc[3 + d] += w * double(f[std::size_t(d) * g.stride + idx]);
+      }
+    });
   }
-  const double X = (x[0] - sc.origin[0]) / sc.dx, Y = (x[1] - sc.origin[1]) / sc.dx, Z = (x[2] - sc.origin[2]) / sc.dx;
-  m.X[i] = X;
-  m.Y[i] = Y;
-  m.Z[i] = Z;
-  double a[3], b[3];
-  gather(peskin, g, u, 3, X, Y, Z, a);
-  gather(peskin, g, f, 3, X, Y, Z, b);
-  m.us[i] = a[0] + 0.5 * b[0];
-  m.vs[i] = a[1] + 0.5 * b[1];
-  m.ws[i] = a[2] + 0.5 * b[2];
+  for (int j = 0; j < 6; ++j) acc[j] = lane_sum(acc[j]);
+  if (!active) return;
+  if (lane == 0) {
+    m.X[i] = X;
+    m.Y[i] = Y;
+    m.Z[i] = Z;
+    m.us[i] = acc[0] + 0.5 * acc[3];
+    m.vs[i] = acc[1] + 0.5 * acc[4];
+    m.ws[i] = acc[2] + 0.5 * acc[5];
+  }
   if (scratch) {
-    const double v[1] = {rig.dV[i]};
-    scatter(peskin, g, scratch, 1, X, Y, Z, v);
+    const double dV = rig.dV[i];
+    for_lane_cells(peskin, g, X, Y, Z, lane, [&](unsigned long long idx, double w) { atomicAdd(&scratch[idx], float(w * dV)); });
   }
 }
 
-// Overlap S, attached fluid mass mu = relaxation rho dx^3 dV / S with velocity u*, reduced per
-// link (skinning::add_attached): partial[block][link][16], summed by the last block into out.
-__global__ void rig_attach_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* scratch,
-                                  double* partial, double* out, unsigned* ticket) {
+// Overlap S = I[spread(dV)] at each marker.
+__global__ void rig_overlap_kernel(bool peskin, Dims g, RigMarkers m, std::size_t n, const float* scratch) {
+  std::size_t i;
+  int lane;
+  marker_lane(i, lane);
+  const bool active = i < n;
+  double s = 0;
+  if (active)
+    for_lane_cells(peskin, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) { s += w * double(scratch[idx]); });
+  s = lane_sum(s);
+  if (active && lane == 0) m.S[i] = s;
+}
+
+// Attached fluid mass mu = relaxation rho dx^3 dV / S with velocity u*, reduced per link
+// (skinning::add_attached), one marker per thread: partial[block][link][16], summed by the last
+// block into out.
+__global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales sc, double* partial, double* out, unsigned* ticket) {
   __shared__ double shared[kRigWarps][skinning::kAttachedDoubles];
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   const bool active = i < rig.n;
   double mu = 0, ustar[3] = {0, 0, 0};
   if (active) {
-    double S = 1.0;
-    if (scratch) gather(peskin, g, scratch, 1, m.X[i], m.Y[i], m.Z[i], &S);
-    m.S[i] = S;
-    const double s = S > 1e-12 ? S : 1.0;
+    const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
     mu = sc.relaxation * sc.cell_mass * rig.dV[i] / s;
     ustar[0] = m.us[i] * sc.vs;
     ustar[1] = m.vs[i] * sc.vs;
@@ -278,10 +335,12 @@ __global__ void rig_attach_kernel(bool peskin, Dims g, Frames frames, Rig rig, R
 }
 
 // Targets U_i by skinning the end-of-step frames, F = relaxation (U - m*) / S, spread F dV; the
-// overlap grid is cleared where this marker wrote it (its reads finished in the previous kernel).
+// overlap grid is cleared where this marker wrote it (its reads finished in an earlier kernel).
 __global__ void rig_force_kernel(bool peskin, Dims g, Frames end, Rig rig, RigMarkers m, Scales sc, float* f, float* scratch) {
-  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
-  if (i >= rig.n) return;
+  std::size_t i;
+  int lane;
+  marker_lane(i, lane);
+  if (i >= rig.n) return;  // no shuffles below
   double u[3] = {0, 0, 0};
   for (int s = 0; s < 2; ++s) {
     const int k = rig.link[2 * i + s];
@@ -290,25 +349,47 @@ __global__ void rig_force_kernel(bool peskin, Dims g, Frames end, Rig rig, RigMa
   const double U[3] = {u[0] / sc.vs, u[1] / sc.vs, u[2] / sc.vs};
   const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
   const double F[3] = {sc.relaxation * (U[0] - m.us[i]) / s, sc.relaxation * (U[1] - m.vs[i]) / s, sc.relaxation * (U[2] - m.ws[i]) / s};
-  m.U[i] = U[0];
-  m.V[i] = U[1];
-  m.W[i] = U[2];
-  m.Fx[i] = F[0];
-  m.Fy[i] = F[1];
-  m.Fz[i] = F[2];
-  const double X = m.X[i], Y = m.Y[i], Z = m.Z[i];
-  const double v[3] = {F[0] * rig.dV[i], F[1] * rig.dV[i], F[2] * rig.dV[i]};
-  scatter(peskin, g, f, 3, X, Y, Z, v);
-  if (scratch)
-    delta::for_each_stencil_cell(peskin, g.nx, g.ny, g.nz, X, Y, Z, [&](unsigned long long idx, double) { scratch[idx] = 0.0f; });
+  if (lane == 0) {
+    m.U[i] = U[0];
+    m.V[i] = U[1];
+    m.W[i] = U[2];
+    m.Fx[i] = F[0];
+    m.Fy[i] = F[1];
+    m.Fz[i] = F[2];
+  }
+  const double dV = rig.dV[i];
+  const double v[3] = {F[0] * dV, F[1] * dV, F[2] * dV};
+  for_lane_cells(peskin, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) {
+    for (int d = 0; d < 3; ++d) atomicAdd(&f[std::size_t(d) * g.stride + idx], float(w * v[d]));
+    if (scratch) scratch[idx] = 0.0f;
+  });
+}
+
+// Slip after forcing, |U - (m* + I[f])|^2 (lattice units), per marker.
+__global__ void rig_slip_kernel(bool peskin, Dims g, RigMarkers m, std::size_t n, const float* f) {
+  std::size_t i;
+  int lane;
+  marker_lane(i, lane);
+  const bool active = i < n;
+  double c[3] = {0, 0, 0};
+  if (active)
+    for_lane_cells(peskin, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) {
+      for (int d = 0; d < 3; ++d) c[d] += w * double(f[std::size_t(d) * g.stride + idx]);
+    });
+  for (int d = 0; d < 3; ++d) c[d] = lane_sum(c[d]);
+  if (active && lane == 0) {
+    const double e[3] = {m.U[i] - (m.us[i] + c[0]), m.V[i] - (m.vs[i] + c[1]), m.W[i] - (m.ws[i] + c[2])};
+    m.slip2[i] = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+  }
 }
 
 // Per link: force on the body (N) and its moment about the link origin (frames at the step's
-// start); then sum of squared slips (lattice), overlap min and max: out[6 links + 3].
+// start); then sum of squared slips (lattice), overlap min and max: out[6 links + 3]. One marker
+// per thread.
 constexpr int kWrenchDoubles = 6;
-__global__ void rig_wrench_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* f,
-                                  double* partial, double* out, unsigned* ticket) {
+__global__ void rig_wrench_kernel(Frames frames, Rig rig, RigMarkers m, Scales sc, double* partial, double* out, unsigned* ticket) {
   __shared__ double shared[kRigWarps][kWrenchDoubles];
+  __shared__ double shared1[kRigWarps][1];
   __shared__ double shared_min[kRigWarps], shared_max[kRigWarps];
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   const bool active = i < rig.n;
@@ -316,10 +397,7 @@ __global__ void rig_wrench_kernel(bool peskin, Dims g, Frames frames, Rig rig, R
   double on_body[3] = {0, 0, 0}, arm[3] = {0, 0, 0}, slip2 = 0, smin = 1e300, smax = -1e300;
   int main = -1;
   if (active) {
-    double c[3];
-    gather(peskin, g, f, 3, m.X[i], m.Y[i], m.Z[i], c);
-    const double e[3] = {m.U[i] - (m.us[i] + c[0]), m.V[i] - (m.vs[i] + c[1]), m.W[i] - (m.ws[i] + c[2])};
-    slip2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    slip2 = m.slip2[i];
     smin = smax = m.S[i];
     const double k = -sc.to_newton * rig.dV[i];
     on_body[0] = k * m.Fx[i];
@@ -346,32 +424,28 @@ __global__ void rig_wrench_kernel(bool peskin, Dims g, Frames frames, Rig rig, R
     if (threadIdx.x == 0)
       for (int j = 0; j < kWrenchDoubles; ++j) mine[k * kWrenchDoubles + j] = v[j];
   }
-  {
-    double v[1] = {slip2};
-    __shared__ double shared1[kRigWarps][1];
-    block_sum<1>(v, shared1);
-    for (int o = 16; o > 0; o >>= 1) {
-      smin = fmin(smin, __shfl_down_sync(0xffffffffu, smin, o));
-      smax = fmax(smax, __shfl_down_sync(0xffffffffu, smax, o));
+  double v1[1] = {slip2};
+  block_sum<1>(v1, shared1);
+  for (int o = 16; o > 0; o >>= 1) {
+    smin = fmin(smin, __shfl_down_sync(0xffffffffu, smin, o));
+    smax = fmax(smax, __shfl_down_sync(0xffffffffu, smax, o));
+  }
+  if ((threadIdx.x & 31) == 0) {
+    shared_min[threadIdx.x >> 5] = smin;
+    shared_max[threadIdx.x >> 5] = smax;
+  }
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    for (int w = 1; w < kRigWarps; ++w) {
+      smin = fmin(smin, shared_min[w]);
+      smax = fmax(smax, shared_max[w]);
     }
-    if ((threadIdx.x & 31) == 0) {
-      shared_min[threadIdx.x >> 5] = smin;
-      shared_max[threadIdx.x >> 5] = smax;
-    }
-    __syncthreads();
-    if (threadIdx.x == 0) {
-      for (int w = 1; w < kRigWarps; ++w) {
-        smin = fmin(smin, shared_min[w]);
-        smax = fmax(smax, shared_max[w]);
-      }
-      mine[rig.links * kWrenchDoubles] = v[0];
-      mine[rig.links * kWrenchDoubles + 1] = smin;
-      mine[rig.links * kWrenchDoubles + 2] = smax;
-    }
+    mine[rig.links * kWrenchDoubles] = v1[0];
+    mine[rig.links * kWrenchDoubles + 1] = smin;
+    mine[rig.links * kWrenchDoubles + 2] = smax;
   }
   finish_blocks(partial, count, out, ticket, rig.links * kWrenchDoubles + 1);
 }
-
 }  // namespace
 
 struct Ibm::Device {
@@ -382,11 +456,12 @@ struct Ibm::Device {
   std::size_t pinned_n = 0;
   // Markers on the device (exchange_device_rig): the rig, uploaded once.
   bool rig_ready = false;
+  std::vector<Body*> rig_bodies;  // the bodies the rig was built for (attach may change them)
   std::size_t rig_n = 0;
   int rig_links = 0;
   std::vector<std::size_t> body_links;        // link offset of each body in the frames
   std::vector<Eigen::Vector3d> com_offset;    // per global link: centre of mass in the link frame
-  DeviceArray<double> rig_offset, rig_weight, rig_dV, rig_state, partial;
+  DeviceArray<double> rig_offset, rig_weight, rig_dV, rig_state, partial, ones;
   DeviceArray<int> rig_link;
   DeviceArray<unsigned> tickets;              // 2 counters (attach, wrench)
   double* mapped = nullptr;                   // host memory the kernels write their sums to
@@ -415,6 +490,7 @@ bool Ibm::exchange_device_rig() {
   if (!device_markers_) return false;
   const Grid& grid = fluid_->grid();
   cudaStream_t stream = static_cast<cudaStream_t>(fluid_->stream());
+  if (dev.rig_ready && dev.rig_bodies != bodies_) dev.rig_ready = false;
   if (!dev.rig_ready) {
     int links = 0;
     if (!rig_eligible(bodies_, implicit_, links)) return false;
@@ -457,7 +533,7 @@ bool Ibm::exchange_device_rig() {
     dev.rig_weight.ensure(2 * n);
     dev.rig_link.ensure(2 * n);
     dev.rig_dV.ensure(n);
-    dev.rig_state.ensure(13 * n);
+    dev.rig_state.ensure(14 * n);
     check(cudaMemcpy(dev.rig_offset.p, offset.data(), offset.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
     check(cudaMemcpy(dev.rig_weight.p, weight.data(), weight.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
     check(cudaMemcpy(dev.rig_link.p, link.data(), link.size() * sizeof(int), cudaMemcpyHostToDevice), "upload rig");
@@ -471,11 +547,16 @@ bool Ibm::exchange_device_rig() {
       check(cudaHostAlloc(&dev.mapped, 2 * 512 * sizeof(double), cudaHostAllocMapped), "cudaHostAlloc (mapped)");
       check(cudaHostGetDevicePointer(reinterpret_cast<void**>(&dev.mapped_device), dev.mapped, 0), "cudaHostGetDevicePointer");
     }
-    if (normalize_) {
+    if (!normalize_) {
+      dev.ones.ensure(n);
+      const std::vector<double> ones(n, 1.0);
+      check(cudaMemcpy(dev.ones.p, ones.data(), n * sizeof(double), cudaMemcpyHostToDevice), "upload ones");
+    } else {
       dev.scratch.ensure(grid.cells());
       check(cudaMemset(dev.scratch.p, 0, grid.cells() * sizeof(float)), "clear scratch");  // kept clear by rig_force_kernel
     }
     dev.rig_ready = true;
+    dev.rig_bodies = bodies_;
     wrenches_.assign(bodies_.size(), {});
     for (std::size_t b = 0; b < bodies_.size(); ++b) wrenches_[b].assign(bodies_[b]->num_links(), Wrench{});
   }
@@ -486,7 +567,8 @@ bool Ibm::exchange_device_rig() {
   const Dims g{grid.nx, grid.ny, grid.nz, grid.cells()};
   const Rig rig{dev.rig_offset.p, dev.rig_link.p, dev.rig_weight.p, dev.rig_dV.p, n, links};
   double* st = dev.rig_state.p;
-  const RigMarkers m{st, st + n, st + 2 * n, st + 3 * n, st + 4 * n, st + 5 * n, st + 6 * n, st + 7 * n, st + 8 * n, st + 9 * n, st + 10 * n, st + 11 * n, st + 12 * n};
+  const RigMarkers m{st,          st + n,      st + 2 * n,  st + 3 * n,  st + 4 * n,  st + 5 * n,  st + 6 * n,
+                     st + 7 * n,  st + 8 * n,  st + 9 * n,  st + 10 * n, st + 11 * n, st + 12 * n, st + 13 * n};
   Scales sc;
   for (int d = 0; d < 3; ++d) sc.origin[d] = grid.origin[d];
   sc.dx = grid.dx;
@@ -494,7 +576,8 @@ bool Ibm::exchange_device_rig() {
   sc.cell_mass = grid.density * grid.dx * grid.dx * grid.dx;
   sc.relaxation = relaxation_;
   sc.to_newton = grid.force_density_scale() * grid.dx * grid.dx * grid.dx;
-  const unsigned blocks = unsigned((n + kRigThreads - 1) / kRigThreads);
+  const unsigned blocks = unsigned((n + kRigThreads - 1) / kRigThreads);  // one marker per thread
+  const unsigned lane_blocks = unsigned((n * kLanes + kRigThreads - 1) / kRigThreads);  // kLanes threads per marker
   const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
   double* attach_partial = dev.partial.p;
   double* wrench_partial = dev.partial.p + std::size_t(blocks) * per_block;
@@ -508,28 +591,30 @@ bool Ibm::exchange_device_rig() {
                                               bodies_[b]->num_links() * skinning::kFrameDoubles));
   const FieldView u = fluid_->velocity();
   FieldView f = fluid_->force();
-  rig_predict_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, u.data, f.data, scratch);
+  rig_predict_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, u.data, f.data, scratch);
   fluid_->clear_force();
   f = fluid_->force();
-  rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, scratch, attach_partial,
-                                                        reinterpret_cast<double*>(dev.mapped_device), dev.tickets.p);
+  if (scratch) rig_overlap_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, m, n, scratch);
+  else check(cudaMemcpyAsync(m.S, dev.ones.p, n * sizeof(double), cudaMemcpyDeviceToDevice, stream), "S = 1");
+  rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p);
   check(cudaGetLastError(), "launch");
   check(cudaStreamSynchronize(stream), "synchronize (attached fluid)");
 
   // The bodies' coupled step from the per-link sums (host, a few links), end frames as the targets.
   const auto t_solve = std::chrono::steady_clock::now();
-  double attached_mass = 0;
   for (std::size_t b = 0; b < bodies_.size(); ++b) {
     const std::size_t nl = bodies_[b]->num_links(), first = dev.body_links[b];
+    double attached_mass = 0;  // sum of mu: relaxation x the forced fluid mass
     for (std::size_t k = 0; k < nl; ++k) attached_mass += attached[(first + k) * skinning::kAttachedDoubles];
+    diagnostics_[(b == 0 ? std::string() : "body" + std::to_string(b) + ".") + "forced_fluid_mass"] = attached_mass / relaxation_;
     bodies_[b]->solve_coupled_step_reduced(grid.dt, std::span<const double>(attached + first * skinning::kAttachedDoubles, nl * skinning::kAttachedDoubles),
                                            std::span<double>(dev.end.f + first * skinning::kFrameDoubles, nl * skinning::kFrameDoubles));
   }
   diagnostics_["coupled_solve_ms"] = 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_solve).count();
 
-  rig_force_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.end, rig, m, sc, f.data, scratch);
-  rig_wrench_kernel<<<blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, f.data, wrench_partial,
-                                                        reinterpret_cast<double*>(dev.mapped_device) + 512, dev.tickets.p + 1);
+  rig_force_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.end, rig, m, sc, f.data, scratch);
+  rig_slip_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, m, n, f.data);
+  rig_wrench_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, wrench_partial, dev.mapped_device + 512, dev.tickets.p + 1);
   check(cudaGetLastError(), "launch");
   check(cudaStreamSynchronize(stream), "synchronize (wrenches)");
 
@@ -557,7 +642,6 @@ bool Ibm::exchange_device_rig() {
     diagnostics_[p + "torque_z"] = T.z();
     diagnostics_[p + "forcing_fraction_min"] = 1.0;
   }
-  diagnostics_["forced_fluid_mass"] = attached_mass / relaxation_;
   const double* tail = wrench + std::size_t(links) * kWrenchDoubles;
   diagnostics_["slip_rms"] = std::sqrt(tail[0] / double(n)) * grid.velocity_scale();
   diagnostics_["overlap_min"] = tail[1];
