@@ -174,6 +174,7 @@ struct Rig {
 };
 struct RigMarkers {
   double *X, *Y, *Z, *us, *vs, *ws, *S, *Fx, *Fy, *Fz, *U, *V, *W, *slip2;
+  double *Xp, *Yp, *Zp;  // the previous step's positions: where the force field holds our spreading
 };
 struct Scales {
   double origin[3], dx, vs, cell_mass, relaxation, to_newton;
@@ -278,6 +279,9 @@ __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, 
   for (int j = 0; j < 6; ++j) acc[j] = lane_sum(acc[j]);
   if (!active) return;
   if (lane == 0) {
+    m.Xp[i] = m.X[i];
+    m.Yp[i] = m.Y[i];
+    m.Zp[i] = m.Z[i];
     m.X[i] = X;
     m.Y[i] = Y;
     m.Z[i] = Z;
@@ -291,17 +295,24 @@ __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, 
   }
 }
 
-// Overlap S = I[spread(dV)] at each marker.
-__global__ void rig_overlap_kernel(bool peskin, Dims g, RigMarkers m, std::size_t n, const float* scratch) {
+// Overlap S = I[spread(dV)] at each marker (1 without normalisation); `f` non-null: the force
+// field is cleared where the last step spread into it (the prediction read it in the kernel
+// before; the field held nothing else: the coupler owns it, rheo::FluidSolver::force).
+__global__ void rig_overlap_kernel(bool peskin, Dims g, RigMarkers m, std::size_t n, const float* scratch, float* f) {
   std::size_t i;
   int lane;
   marker_lane(i, lane);
   const bool active = i < n;
   double s = 0;
-  if (active)
+  if (active && scratch)
     for_lane_cells(peskin, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) { s += w * double(scratch[idx]); });
   s = lane_sum(s);
-  if (active && lane == 0) m.S[i] = s;
+  if (!active) return;
+  if (lane == 0) m.S[i] = scratch ? s : 1.0;
+  if (f)
+    for_lane_cells(peskin, g, m.Xp[i], m.Yp[i], m.Zp[i], lane, [&](unsigned long long idx, double) {
+      for (int d = 0; d < 3; ++d) f[std::size_t(d) * g.stride + idx] = 0.0f;
+    });
 }
 
 // Attached fluid mass mu = relaxation rho dx^3 dV / S with velocity u*, reduced per link
@@ -309,23 +320,19 @@ __global__ void rig_overlap_kernel(bool peskin, Dims g, RigMarkers m, std::size_
 // block into out.
 __global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales sc, double* partial, double* out, unsigned* ticket) {
   __shared__ double shared[kRigWarps][skinning::kAttachedDoubles];
-  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
-  const bool active = i < rig.n;
-  double mu = 0, ustar[3] = {0, 0, 0};
-  if (active) {
-    const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
-    mu = sc.relaxation * sc.cell_mass * rig.dV[i] / s;
-    ustar[0] = m.us[i] * sc.vs;
-    ustar[1] = m.vs[i] * sc.vs;
-    ustar[2] = m.ws[i] * sc.vs;
-  }
   for (int k = 0; k < rig.links; ++k) {
     double v[skinning::kAttachedDoubles];
     for (int j = 0; j < skinning::kAttachedDoubles; ++j) v[j] = 0.0;
-    if (active)
-      for (int s = 0; s < 2; ++s)
-        if (rig.link[2 * i + s] == k)
-          skinning::add_attached(&frames.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], mu * rig.weight[2 * i + s], ustar, v);
+    // This thread's markers in index order (grid-stride), then the block's fixed tree.
+    for (std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x; i < rig.n; i += std::size_t(gridDim.x) * blockDim.x) {
+      if (rig.link[2 * i] != k && rig.link[2 * i + 1] != k) continue;
+      const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
+      const double mu = sc.relaxation * sc.cell_mass * rig.dV[i] / s;
+      const double ustar[3] = {m.us[i] * sc.vs, m.vs[i] * sc.vs, m.ws[i] * sc.vs};
+      for (int p = 0; p < 2; ++p)
+        if (rig.link[2 * i + p] == k)
+          skinning::add_attached(&frames.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * p], mu * rig.weight[2 * i + p], ustar, v);
+    }
     block_sum<skinning::kAttachedDoubles>(v, shared);
     if (threadIdx.x == 0)
       for (int j = 0; j < skinning::kAttachedDoubles; ++j)
@@ -391,34 +398,29 @@ __global__ void rig_wrench_kernel(Frames frames, Rig rig, RigMarkers m, Scales s
   __shared__ double shared[kRigWarps][kWrenchDoubles];
   __shared__ double shared1[kRigWarps][1];
   __shared__ double shared_min[kRigWarps], shared_max[kRigWarps];
-  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
-  const bool active = i < rig.n;
   const int count = rig.links * kWrenchDoubles + 3;
-  double on_body[3] = {0, 0, 0}, arm[3] = {0, 0, 0}, slip2 = 0, smin = 1e300, smax = -1e300;
-  int main = -1;
-  if (active) {
-    slip2 = m.slip2[i];
-    smin = smax = m.S[i];
-    const double k = -sc.to_newton * rig.dV[i];
-    on_body[0] = k * m.Fx[i];
-    on_body[1] = k * m.Fy[i];
-    on_body[2] = k * m.Fz[i];
-    main = rig.link[2 * i];
-    const double* o = &frames.f[main * skinning::kFrameDoubles + skinning::kOrigin];
-    arm[0] = sc.origin[0] + m.X[i] * sc.dx - o[0];
-    arm[1] = sc.origin[1] + m.Y[i] * sc.dx - o[1];
-    arm[2] = sc.origin[2] + m.Z[i] * sc.dx - o[2];
+  const std::size_t first = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x, stride = std::size_t(gridDim.x) * blockDim.x;
+  double slip2 = 0, smin = 1e300, smax = -1e300;
+  for (std::size_t i = first; i < rig.n; i += stride) {
+    slip2 += m.slip2[i];
+    smin = fmin(smin, m.S[i]);
+    smax = fmax(smax, m.S[i]);
   }
   double* mine = partial + std::size_t(blockIdx.x) * std::size_t(count);
   for (int k = 0; k < rig.links; ++k) {
     double v[kWrenchDoubles] = {0, 0, 0, 0, 0, 0};
-    if (main == k) {
-      v[0] = on_body[0];
-      v[1] = on_body[1];
-      v[2] = on_body[2];
-      v[3] = arm[1] * on_body[2] - arm[2] * on_body[1];
-      v[4] = arm[2] * on_body[0] - arm[0] * on_body[2];
-      v[5] = arm[0] * on_body[1] - arm[1] * on_body[0];
+    for (std::size_t i = first; i < rig.n; i += stride) {
+      if (rig.link[2 * i] != k) continue;
+      const double c = -sc.to_newton * rig.dV[i];
+      const double on_body[3] = {c * m.Fx[i], c * m.Fy[i], c * m.Fz[i]};
+      const double* o = &frames.f[k * skinning::kFrameDoubles + skinning::kOrigin];
+      const double arm[3] = {sc.origin[0] + m.X[i] * sc.dx - o[0], sc.origin[1] + m.Y[i] * sc.dx - o[1], sc.origin[2] + m.Z[i] * sc.dx - o[2]};
+      v[0] += on_body[0];
+      v[1] += on_body[1];
+      v[2] += on_body[2];
+      v[3] += arm[1] * on_body[2] - arm[2] * on_body[1];
+      v[4] += arm[2] * on_body[0] - arm[0] * on_body[2];
+      v[5] += arm[0] * on_body[1] - arm[1] * on_body[0];
     }
     block_sum<kWrenchDoubles>(v, shared);
     if (threadIdx.x == 0)
@@ -456,12 +458,14 @@ struct Ibm::Device {
   std::size_t pinned_n = 0;
   // Markers on the device (exchange_device_rig): the rig, uploaded once.
   bool rig_ready = false;
+  bool force_clean = false;       // the force field holds exactly the last rig step's spreading
+  float* force_field = nullptr;   // ... of this field
   std::vector<Body*> rig_bodies;  // the bodies the rig was built for (attach may change them)
   std::size_t rig_n = 0;
   int rig_links = 0;
   std::vector<std::size_t> body_links;        // link offset of each body in the frames
   std::vector<Eigen::Vector3d> com_offset;    // per global link: centre of mass in the link frame
-  DeviceArray<double> rig_offset, rig_weight, rig_dV, rig_state, partial, ones;
+  DeviceArray<double> rig_offset, rig_weight, rig_dV, rig_state, partial;
   DeviceArray<int> rig_link;
   DeviceArray<unsigned> tickets;              // 2 counters (attach, wrench)
   double* mapped = nullptr;                   // host memory the kernels write their sums to
@@ -533,7 +537,8 @@ bool Ibm::exchange_device_rig() {
     dev.rig_weight.ensure(2 * n);
     dev.rig_link.ensure(2 * n);
     dev.rig_dV.ensure(n);
-    dev.rig_state.ensure(14 * n);
+    dev.rig_state.ensure(17 * n);
+    check(cudaMemset(dev.rig_state.p, 0, 17 * n * sizeof(double)), "clear marker state");
     check(cudaMemcpy(dev.rig_offset.p, offset.data(), offset.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
     check(cudaMemcpy(dev.rig_weight.p, weight.data(), weight.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
     check(cudaMemcpy(dev.rig_link.p, link.data(), link.size() * sizeof(int), cudaMemcpyHostToDevice), "upload rig");
@@ -547,15 +552,12 @@ bool Ibm::exchange_device_rig() {
       check(cudaHostAlloc(&dev.mapped, 2 * 512 * sizeof(double), cudaHostAllocMapped), "cudaHostAlloc (mapped)");
       check(cudaHostGetDevicePointer(reinterpret_cast<void**>(&dev.mapped_device), dev.mapped, 0), "cudaHostGetDevicePointer");
     }
-    if (!normalize_) {
-      dev.ones.ensure(n);
-      const std::vector<double> ones(n, 1.0);
-      check(cudaMemcpy(dev.ones.p, ones.data(), n * sizeof(double), cudaMemcpyHostToDevice), "upload ones");
-    } else {
+    if (normalize_) {
       dev.scratch.ensure(grid.cells());
       check(cudaMemset(dev.scratch.p, 0, grid.cells() * sizeof(float)), "clear scratch");  // kept clear by rig_force_kernel
     }
     dev.rig_ready = true;
+    dev.force_clean = false;
     dev.rig_bodies = bodies_;
     wrenches_.assign(bodies_.size(), {});
     for (std::size_t b = 0; b < bodies_.size(); ++b) wrenches_[b].assign(bodies_[b]->num_links(), Wrench{});
@@ -567,8 +569,9 @@ bool Ibm::exchange_device_rig() {
   const Dims g{grid.nx, grid.ny, grid.nz, grid.cells()};
   const Rig rig{dev.rig_offset.p, dev.rig_link.p, dev.rig_weight.p, dev.rig_dV.p, n, links};
   double* st = dev.rig_state.p;
-  const RigMarkers m{st,          st + n,      st + 2 * n,  st + 3 * n,  st + 4 * n,  st + 5 * n,  st + 6 * n,
-                     st + 7 * n,  st + 8 * n,  st + 9 * n,  st + 10 * n, st + 11 * n, st + 12 * n, st + 13 * n};
+  RigMarkers m;
+  double** arrays[] = {&m.X, &m.Y, &m.Z, &m.us, &m.vs, &m.ws, &m.S, &m.Fx, &m.Fy, &m.Fz, &m.U, &m.V, &m.W, &m.slip2, &m.Xp, &m.Yp, &m.Zp};
+  for (std::size_t a = 0; a < sizeof(arrays) / sizeof(arrays[0]); ++a) *arrays[a] = st + a * n;
   Scales sc;
   for (int d = 0; d < 3; ++d) sc.origin[d] = grid.origin[d];
   sc.dx = grid.dx;
@@ -576,7 +579,8 @@ bool Ibm::exchange_device_rig() {
   sc.cell_mass = grid.density * grid.dx * grid.dx * grid.dx;
   sc.relaxation = relaxation_;
   sc.to_newton = grid.force_density_scale() * grid.dx * grid.dx * grid.dx;
-  const unsigned blocks = unsigned((n + kRigThreads - 1) / kRigThreads);  // one marker per thread
+  // Reductions: one marker per thread, at most 64 blocks (the last block sums their partials).
+  const unsigned blocks = std::min(64u, unsigned((n + kRigThreads - 1) / kRigThreads));
   const unsigned lane_blocks = unsigned((n * kLanes + kRigThreads - 1) / kRigThreads);  // kLanes threads per marker
   const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
   double* attach_partial = dev.partial.p;
@@ -592,10 +596,15 @@ bool Ibm::exchange_device_rig() {
   const FieldView u = fluid_->velocity();
   FieldView f = fluid_->force();
   rig_predict_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, u.data, f.data, scratch);
-  fluid_->clear_force();
-  f = fluid_->force();
-  if (scratch) rig_overlap_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, m, n, scratch);
-  else check(cudaMemcpyAsync(m.S, dev.ones.p, n * sizeof(double), cudaMemcpyDeviceToDevice, stream), "S = 1");
+  // The force field holds only what this path spread last step (same field, nothing since): the
+  // overlap kernel clears those cells (~1000 x fewer writes than the whole field); else all of it.
+  const bool selective_clear = dev.force_clean && dev.force_field == f.data;
+  dev.force_clean = false;  // until this step's spreading is complete
+  if (!selective_clear) {
+    fluid_->clear_force();
+    f = fluid_->force();
+  }
+  rig_overlap_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, m, n, scratch, selective_clear ? f.data : nullptr);
   rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p);
   check(cudaGetLastError(), "launch");
   check(cudaStreamSynchronize(stream), "synchronize (attached fluid)");
@@ -617,6 +626,8 @@ bool Ibm::exchange_device_rig() {
   rig_wrench_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, wrench_partial, dev.mapped_device + 512, dev.tickets.p + 1);
   check(cudaGetLastError(), "launch");
   check(cudaStreamSynchronize(stream), "synchronize (wrenches)");
+  dev.force_clean = true;
+  dev.force_field = f.data;
 
   // Wrenches about the centres of mass (the start frames' pose), diagnostics as the host path.
   for (std::size_t b = 0; b < bodies_.size(); ++b) {
@@ -654,6 +665,7 @@ void Ibm::exchange_device() {
   if (!device_) device_ = new Device;
   if (exchange_device_rig()) return;
   device_rig_active_ = false;
+  device_->force_clean = false;  // the per-marker path spreads elsewhere
   gather_markers();
   exchange_device_markers();
   reduce_wrenches();
