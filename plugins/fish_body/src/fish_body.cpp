@@ -262,6 +262,8 @@ void FishBody::apply_wrenches(std::span<const Wrench> wrenches) {
 }
 
 std::vector<Vec6> FishBody::external_forces(const VecX& q) const {
+  // No wrench (the implicit coupling's step holds none): no forces, the dynamics skip them.
+  if (std::all_of(wrench_.begin(), wrench_.end(), [](const Wrench& w) { return w.force.isZero(0.0) && w.torque.isZero(0.0); })) return {};
   std::vector<Vec6> f(model_.num_bodies(), Vec6::Zero());
   const auto X0 = model_.kinematics(q);
   for (std::size_t k = 0; k < links_; ++k) {
