@@ -216,12 +216,14 @@ FishBody::FishBody(const Config& config, const Context& context) {
 }
 
 void FishBody::reset(std::uint64_t) {
+  time_ = 0;
   q_ = model_.neutral_configuration();
   v_ = VecX::Zero(model_.nv());
   set_root_pose(initial_position_, initial_heading_);
   for (std::size_t a = 0; a < initial_joint_velocity_.size(); ++a) v_[joint_v_[actuated_[a]]] = initial_joint_velocity_[a];
   std::fill(torque_.begin(), torque_.end(), 0.0);
   wrench_.assign(links_, Wrench{});
+  snap_prescribed(0.0);
   update_markers();
 }
 
@@ -277,15 +279,57 @@ std::vector<Vec6> FishBody::external_forces(const VecX& q) const {
   return f;
 }
 
-VecX FishBody::acceleration(const VecX& q, const VecX& v) const {
+VecX FishBody::acceleration(const VecX& q, const VecX& v, double t) const {
   VecX tau = VecX::Zero(model_.nv());
   for (std::size_t j = 0; j < joint_v_.size(); ++j) {
     const int iv = joint_v_[j];
-    const int iq = iv + (planar_ ? 0 : 1);  // free root: 7 position vs 6 velocity coordinates
+    const int iq = q_of_v(iv);
     tau[iv] = -stiffness_[j] * q[iq] - damping_[j] * v[iv];
   }
   for (std::size_t a = 0; a < actuated_.size(); ++a) tau[joint_v_[actuated_[a]]] += torque_[a];
-  return model_.forward_dynamics(q, v, tau, external_forces(q));
+  if (prescribed_.empty()) return model_.forward_dynamics(q, v, tau, external_forces(q));
+  // Constrained: M a = tau - C with the prescribed accelerations given; the free rows solved.
+  const std::size_t np = prescribed_.size();
+  std::vector<double> qp(np), vp(np), ap(np);
+  motion_(t, qp.data(), vp.data(), ap.data());
+  const MatX M = model_.mass_matrix(q);
+  VecX rhs = tau - model_.bias_forces(q, v, external_forces(q));
+  for (std::size_t k = 0; k < np; ++k) rhs -= M.col(prescribed_[k]) * ap[k];
+  for (std::size_t k = 0; k < np; ++k) rhs[prescribed_[k]] = ap[k];
+  return constrained(M).ldlt().solve(rhs);
+}
+
+MatX FishBody::constrained(MatX M) const {
+  for (int d : prescribed_) {
+    M.row(d).setZero();
+    M.col(d).setZero();
+    M(d, d) = 1.0;
+  }
+  return M;
+}
+
+void FishBody::snap_prescribed(double t) {
+  if (prescribed_.empty()) return;
+  const std::size_t np = prescribed_.size();
+  std::vector<double> qp(np), vp(np), ap(np);
+  motion_(t, qp.data(), vp.data(), ap.data());
+  for (std::size_t k = 0; k < np; ++k) {
+    q_[q_of_v(prescribed_[k])] = qp[k];
+    v_[prescribed_[k]] = vp[k];
+  }
+}
+
+void FishBody::prescribe(std::vector<int> dofs, PrescribedMotion motion) {
+  for (int d : dofs) {
+    if (d < 0 || d >= model_.nv()) throw Error("fish_body: prescribe got coordinate " + std::to_string(d) + " of " + std::to_string(model_.nv()));
+    if (!planar_ && d < 6) throw Error("fish_body: root coordinates can be prescribed only with the planar root");
+  }
+  if (!dofs.empty() && !motion) throw Error("fish_body: prescribe needs a motion");
+  prescribed_ = std::move(dofs);
+  motion_ = std::move(motion);
+  coupled_pending_ = false;
+  snap_prescribed(time_);
+  update_markers();
 }
 
 bool FishBody::enforce_joint_limits(double h, const VecX& accel) {
@@ -300,9 +344,11 @@ bool FishBody::enforce_joint_limits(double h, const VecX& accel) {
   };
   std::vector<std::size_t> active;
   for (std::size_t j = 0; j < joint_v_.size(); ++j)
-    if (std::abs(predicted(j)) > limit_[j] * (1 + 1e-12) + 1e-12) active.push_back(j);
+    if (std::abs(predicted(j)) > limit_[j] * (1 + 1e-12) + 1e-12 &&
+        std::find(prescribed_.begin(), prescribed_.end(), joint_v_[j]) == prescribed_.end())
+      active.push_back(j);
   if (active.empty()) return false;
-  const auto M = model_.mass_matrix(q_).ldlt();
+  const auto M = constrained(model_.mass_matrix(q_)).ldlt();
   std::vector<VecX> column(active.size());
   for (std::size_t a = 0; a < active.size(); ++a) column[a] = M.solve(VecX::Unit(model_.nv(), joint_v_[active[a]]));
   for (int sweep = 0; sweep < 8; ++sweep)
@@ -319,21 +365,23 @@ bool FishBody::enforce_joint_limits(double h, const VecX& accel) {
 }
 
 void FishBody::integrate(double dt) {
-  const double h = dt / substeps_;
+  const double h = dt / substeps_, t0 = time_;
   for (int s = 0; s < substeps_; ++s) {
     // Classical RK4 on (q, v); torques and world-frame wrenches held over the step.
-    VecX a1 = acceleration(q_, v_);
-    for (int pass = 0; pass < 4 && enforce_joint_limits(h, a1); ++pass) a1 = acceleration(q_, v_);
+    const double t = t0 + s * h;
+    VecX a1 = acceleration(q_, v_, t);
+    for (int pass = 0; pass < 4 && enforce_joint_limits(h, a1); ++pass) a1 = acceleration(q_, v_, t);
     const VecX r1 = model_.configuration_rate(q_, v_);
     const VecX q2 = q_ + 0.5 * h * r1, v2 = v_ + 0.5 * h * a1;
-    const VecX a2 = acceleration(q2, v2), r2 = model_.configuration_rate(q2, v2);
+    const VecX a2 = acceleration(q2, v2, t + 0.5 * h), r2 = model_.configuration_rate(q2, v2);
     const VecX q3 = q_ + 0.5 * h * r2, v3 = v_ + 0.5 * h * a2;
-    const VecX a3 = acceleration(q3, v3), r3 = model_.configuration_rate(q3, v3);
+    const VecX a3 = acceleration(q3, v3, t + 0.5 * h), r3 = model_.configuration_rate(q3, v3);
     const VecX q4 = q_ + h * r3, v4 = v_ + h * a3;
-    const VecX a4 = acceleration(q4, v4), r4 = model_.configuration_rate(q4, v4);
+    const VecX a4 = acceleration(q4, v4, t + h), r4 = model_.configuration_rate(q4, v4);
     q_ += (h / 6.0) * (r1 + 2 * r2 + 2 * r3 + r4);
     v_ += (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4);
     model_.normalize(q_);
+    snap_prescribed(t + h);  // removes RK4's error on the prescribed coordinates
   }
 }
 
@@ -349,6 +397,7 @@ void FishBody::step(double dt) {
   } else {
     integrate(dt);
   }
+  time_ += dt;
   if (!q_.allFinite() || !v_.allFinite()) throw DivergenceError("fish_body: the body state became non-finite");
 }
 
@@ -440,7 +489,17 @@ void FishBody::solve_attached(double dt, const std::vector<double>& m_sum, const
     v_ = v_start;
   };
   try {
-    v_ = model_.mass_matrix(q_start).ldlt().solve(M_body * v_start + b);
+    const MatX M_attached = model_.mass_matrix(q_start);
+    VecX rhs = M_body * v_start + b;
+    if (!prescribed_.empty()) {
+      // Prescribed coordinates keep their motion through the merge; the others take the momentum.
+      VecX v_held = v_start;
+      snap_prescribed(time_);
+      for (int d : prescribed_) v_held[d] = v_[d];
+      for (int d : prescribed_) rhs -= M_attached.col(d) * v_held[d];
+      for (int d : prescribed_) rhs[d] = v_held[d];
+    }
+    v_ = constrained(M_attached).ldlt().solve(rhs);
     integrate(dt);
   } catch (...) {
     detach();

@@ -12,6 +12,7 @@
 #include <rheo/registry.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -82,12 +83,29 @@ class FishBody final : public Body {
   const std::vector<MassProperties>& link_properties() const { return props_; }
   const TriMesh& mesh() const { return mesh_; }
 
+  // Prescribed motion of some generalized coordinates (measurements: a tethered or towed fish, a
+  // fish whose joints follow a gait exactly, a body oscillated through still water). `dofs` are
+  // velocity indices (planar root: 0 = x, 1 = y of the nose, 2 = yaw; actuated joint j: joint_dof(j));
+  // `motion(t, q, v, a)` fills their positions, rates and accelerations at body time t (s since
+  // reset). The other coordinates follow the dynamics under these constraints (joint-space
+  // mass-matrix solve instead of ABA); torques on prescribed joints have no effect. Root
+  // coordinates can be prescribed only with the planar root. An empty `dofs` removes it.
+  using PrescribedMotion = std::function<void(double t, double* q, double* v, double* a)>;
+  void prescribe(std::vector<int> dofs, PrescribedMotion motion);
+  int joint_dof(std::size_t actuated_joint) const { return joint_v_[actuated_[actuated_joint]]; }
+  double time() const { return time_; }
+
  private:
   VecX generalized_forces() const;
   std::vector<Vec6> external_forces(const VecX& q) const;
-  VecX acceleration(const VecX& q, const VecX& v) const;
+  VecX acceleration(const VecX& q, const VecX& v, double t) const;
+  int q_of_v(int iv) const { return iv + (planar_ || iv < 6 ? 0 : 1); }  // free root: 7 vs 6 root coordinates
+  // Mass matrix with the prescribed rows and columns replaced by the identity (solves give the
+  // free coordinates' response with the prescribed ones held).
+  MatX constrained(MatX M) const;
+  void snap_prescribed(double t);  // set the prescribed coordinates of q_, v_ to their motion at t
   bool enforce_joint_limits(double h, const VecX& accel);
-  void integrate(double dt);  // RK4 substeps of q_, v_ with the held torques and wrenches
+  void integrate(double dt);  // RK4 substeps of q_, v_ from time_ with the held torques and wrenches
   void link_kinematics(std::vector<Mat3>& R, std::vector<Vec3>& origin, std::vector<Vec3>& omega,
                        std::vector<Vec3>& v_origin) const {
     link_kinematics(q_, v_, R, origin, omega, v_origin);
@@ -122,6 +140,9 @@ class FishBody final : public Body {
   bool coupled_pending_ = false;
   double coupled_dt_ = 0;
   VecX coupled_q_, coupled_v_;
+  double time_ = 0;  // since reset (prescribed motion's clock)
+  std::vector<int> prescribed_;
+  PrescribedMotion motion_;
   Eigen::Vector3d initial_position_ = Eigen::Vector3d::Zero();
   double initial_heading_ = 0;
   std::vector<double> initial_joint_velocity_;
