@@ -110,6 +110,9 @@ Schema ibm_schema() {
   s.real("free_body_gain", "1", 1.0,
          "free bodies: forcing scaled by gain / (1 + forced fluid mass / body mass) for a stable explicit coupling (< 2 is stable)")
       .range(0.01, 1.9);
+  s.boolean("two_step_prediction", true,
+            "predict the fluid momentum at a marker as the mean of the last two steps' (removes the period-2 instability "
+            "of the lagged forcing at tau near 1/2; false: the last step's alone)");
   return s;
 }
 
@@ -121,11 +124,13 @@ Ibm::Ibm(const Config& config, const Context& context) {
   gain_ = config.get<double>("free_body_gain");
   relaxation_ = config.get<double>("relaxation");
   coupling_ = config.get<std::string>("coupling") == "explicit" ? Coupling::Explicit : Coupling::Implicit;
+  two_step_ = config.get<bool>("two_step_prediction");
   threads_ = context.threads;
 }
 
 void Ibm::attach(FluidSolver& fluid, std::span<Body* const> bodies) {
   fluid_ = &fluid;
+  prev_us_.clear();
   bodies_.assign(bodies.begin(), bodies.end());
   for (Body* b : bodies_)
     if (!b) throw Error("ibm: attach got a null body");
@@ -138,6 +143,7 @@ void Ibm::attach(FluidSolver& fluid, std::span<Body* const> bodies) {
 }
 
 void Ibm::reset(std::uint64_t) {
+  prev_us_.clear();
   for (auto& w : wrenches_) std::fill(w.begin(), w.end(), Wrench{});
   diagnostics_.clear();
 }
@@ -197,6 +203,24 @@ void Ibm::exchange_host() {
   interpolate(kernel_, shape, f.data, f.component_stride, 3, m_.X.data(), m_.Y.data(), m_.Z.data(), n, tmp, threads_);
   for (std::size_t m = 0; m < n; ++m)
     for (int d = 0; d < 3; ++d) us[d][m] += 0.5 * tmp[d][m];
+  if (two_step_) {
+    // The prediction is one step old (the post-collision momentum before streaming). At tau near
+    // 1/2 (water-like viscosity) BGK's non-equilibrium flips sign every step, and the lagged
+    // forcing answers that flip in phase: a period-2 mode grows (measured: a straight fish towed at
+    // 0.1 m/s, tau 0.503: the marker force alternating sign each step, +5% per step, until a
+    // lateral force of 11 N and a slip of 0.1 m/s; README). The mean of the last two predictions has
+    // no period-2 part; for the body's motion (2-3 Hz against the 125 Hz step) it adds half a step of lag.
+    if (prev_us_.size() != 3 * n) {
+      prev_us_.resize(3 * n);
+      for (int d = 0; d < 3; ++d) std::copy(us[d], us[d] + n, prev_us_.begin() + std::ptrdiff_t(std::size_t(d) * n));
+    }
+    for (int d = 0; d < 3; ++d)
+      for (std::size_t m = 0; m < n; ++m) {
+        const double now = us[d][m];
+        us[d][m] = 0.5 * (now + prev_us_[std::size_t(d) * n + m]);
+        prev_us_[std::size_t(d) * n + m] = now;
+      }
+  }
   fluid_->clear_force();
   f = fluid_->force();
 

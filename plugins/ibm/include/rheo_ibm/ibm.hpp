@@ -81,6 +81,8 @@ class Ibm final : public Coupler {
   std::vector<bool> implicit_;                  // per body: solved with the fluid (solve_coupled_step)
   std::vector<std::uint8_t> implicit_marker_;  // per marker: belongs to such a body
   std::vector<double> mu_, u_star_, u_end_;     // one body's solve, SI
+  bool two_step_ = true;
+  std::vector<double> prev_us_;                 // last step's predicted momentum per marker (two_step_prediction)
   int threads_ = 1;
   FluidSolver* fluid_ = nullptr;
   std::vector<Body*> bodies_;
