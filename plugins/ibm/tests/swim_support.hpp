@@ -17,74 +17,211 @@ struct SwimResult {
   double strouhal = 0;      // f A / U
   double final_x = 0;
   double heading_pp = 0;    // peak-to-peak yaw of the head over the last second, rad
+  double force_x = 0;       // mean fluid force on the body over the last second, N (+x: forward)
+  double force_y_rms = 0;   // rms lateral fluid force on the body over the last second, N
+  double slip_rms = 0;      // mean of the coupler's slip_rms over the last second, m/s
+  std::vector<double> joint_pp;         // achieved joint peak-to-peak over the last second, rad
+  std::vector<double> joint_target_pp;  // commanded, rad
   bool finite = true;
 };
 
-inline SwimResult swim(double frequency, std::vector<std::int64_t> cells, int markers, double seconds, bool verbose = true,
-                       Backend backend = Backend::Cpu, int threads = 2, double kp = 1.0, double joint_damping = 0.005,
-                       const std::map<std::string, Value>& coupler = {}, double amplitude = 1.0, double kd = 0.0,
-                       const std::vector<std::pair<std::string, Value>>& fluid_extra = {}) {
+// How the fish is held and driven (measurements: README "Why the fish did not swim").
+enum class Root { Free, Fixed, Towed };   // towed: forward (+x) at tow_speed, y and yaw held
+enum class Joints { Pd, Prescribed, Straight };
+
+struct SwimCase {
+  double frequency = 2.0;
+  std::vector<std::int64_t> cells = {100, 32, 16};
+  int markers = 2000;
+  double seconds = 3.0;
+  double window = 1.0;  // s, averaging window at the end
+  bool verbose = false;
+  int verbose_every = 50;  // steps between printed lines
+  bool profile = false;    // print flow profiles through the head at the end
+  Backend backend = Backend::Cpu;
+  int threads = 2;
+  double kp = 1.0, kd = 0.0, joint_damping = 0.005, amplitude = 1.0;
+  double dx = 0.02, dt = 0.004;
+  std::map<std::string, Value> coupler;
+  std::vector<std::pair<std::string, Value>> fluid_extra;
+  std::map<std::string, Value> body_extra;
+  Root root = Root::Free;
+  Joints joints = Joints::Pd;
+  double tow_speed = 0.0;  // m/s
+};
+
+inline SwimResult swim_case(const SwimCase& c) {
   Scene s;
-  std::vector<std::pair<std::string, Value>> fluid = {{"cells", cells}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}};
-  fluid.insert(fluid.end(), fluid_extra.begin(), fluid_extra.end());
-  s.fluid = make_fluid(fluid, threads, backend);
-  const double x0 = s.fluid->grid().origin[0] + 0.25 * double(cells[0]) * 0.02 + 0.32;
-  auto fish = std::make_unique<fish::FishBody>(
-      rheo::test::make_config(fish::fish_body_schema(), "body",
-                              {{"markers", std::int64_t(markers)}, {"position", std::vector<double>{x0, 0.0, 0.0}}, {"joint_damping", joint_damping}}),
-      Context{});
+  std::vector<std::pair<std::string, Value>> fluid = {{"cells", c.cells}, {"dx", c.dx}, {"dt", c.dt}, {"viscosity", 1e-4}, {"max_speed", 0.6}};
+  for (const auto& kv : c.fluid_extra) {  // later keys replace earlier ones
+    auto same = std::find_if(fluid.begin(), fluid.end(), [&](const auto& f) { return f.first == kv.first; });
+    if (same != fluid.end()) same->second = kv.second;
+    else fluid.push_back(kv);
+  }
+  s.fluid = make_fluid(fluid, c.threads, c.backend);
+  const double x0 = s.fluid->grid().origin[0] + 0.25 * double(c.cells[0]) * c.dx + 0.32;
+  std::map<std::string, Value> body_keys = {
+      {"markers", std::int64_t(c.markers)}, {"position", std::vector<double>{x0, 0.0, 0.0}}, {"joint_damping", c.joint_damping}};
+  for (const auto& [k, v] : c.body_extra) body_keys[k] = v;
+  auto fish = std::make_unique<fish::FishBody>(rheo::test::make_config(fish::fish_body_schema(), "body", body_keys), Context{});
   fish::FishBody* body = fish.get();
   s.bodies.push_back(std::move(fish));
-  s.coupler = make_coupler(coupler, threads);
+  s.coupler = make_coupler(c.coupler, c.threads);
   attach(s);
   s.fluid->set_flow(Flow{0, 0});
   s.fluid->reset(1);
+
+  tasks::gait::GaitParams gp;
+  gp.frequency = c.frequency;
+  // The PD torque is held over each step (the torque interface); a held damping term kd (v* - v)
+  // is unstable on the light tail links, so the damping lives in the body (joint_damping,
+  // evaluated inside its RK4) and the PD is P-only by default.
+  gp.kp = c.kp;
+  gp.kd = c.kd;
+  gp.amplitude_scale = c.amplitude;
+  const auto joints = body->joint_arclengths();
+  const auto effort = body->effort_limits();
+  const double length = body->length();
+
+  // Prescribed coordinates: root (x, y, yaw of the nose) and/or the actuated joints.
+  std::vector<int> dofs;
+  const fish::VecX q_root = body->q();
+  if (c.root != Root::Free) dofs = {0, 1, 2};
+  const std::size_t nroot = dofs.size();
+  if (c.joints != Joints::Pd)
+    for (std::size_t j = 0; j < joints.size(); ++j) dofs.push_back(body->joint_dof(j));
+  if (!dofs.empty()) {
+    const Joints jm = c.joints;
+    const Root rm = c.root;
+    const double tow = c.tow_speed;
+    body->prescribe(dofs, [=](double t, double* q, double* v, double* a) {
+      for (std::size_t k = 0; k < nroot; ++k) {
+        q[k] = q_root[int(k)];
+        v[k] = a[k] = 0;
+      }
+      if (rm == Root::Towed) {
+        q[0] = q_root[0] + tow * t;
+        v[0] = tow;
+      }
+      if (jm == Joints::Prescribed) {
+        // Angle, rate and (central-difference) acceleration of the gait's joint targets.
+        const double h = 1e-5;
+        const auto g0 = tasks::gait::joint_targets(gp, length, joints, t);
+        const auto gm = tasks::gait::joint_targets(gp, length, joints, t - h);
+        const auto gpl = tasks::gait::joint_targets(gp, length, joints, t + h);
+        for (std::size_t j = 0; j < joints.size(); ++j) {
+          q[nroot + j] = g0.angle[j];
+          v[nroot + j] = g0.rate[j];
+          a[nroot + j] = (gpl.rate[j] - gm.rate[j]) / (2 * h);
+        }
+      } else if (jm == Joints::Straight) {
+        for (std::size_t j = 0; j < joints.size(); ++j) q[nroot + j] = v[nroot + j] = a[nroot + j] = 0;
+      }
+    });
+  }
   // The tail-most marker at rest (heading +x): its lateral excursion is the tail amplitude.
   const MarkerView m0 = body->markers();
   std::size_t tail = 0;
   for (std::size_t i = 0; i < m0.count; ++i)
     if (m0.x[i] < m0.x[tail]) tail = i;
 
-  tasks::gait::GaitParams gp;
-  gp.frequency = frequency;
-  // The PD torque is held over each 4 ms step (the torque interface); a held damping term
-  // kd (v* - v) is unstable on the light tail links (kd dt / I ~ 5 at the gait's default 0.05), so
-  // the damping lives in the body (joint_damping, evaluated inside its RK4) and the PD is P-only.
-  gp.kp = kp;
-  gp.kd = kd;
-  gp.amplitude_scale = amplitude;
-  const auto joints = body->joint_arclengths();
-  const auto effort = body->effort_limits();
-  const int steps = int(seconds / 0.004 + 0.5), window = int(1.0 / 0.004 + 0.5);
-  double x_start = 0, ymin = 1e9, ymax = -1e9, hmin = 1e9, hmax = -1e9;
+  const int steps = int(c.seconds / c.dt + 0.5), window = int(c.window / c.dt + 0.5);
+  double x_start = 0, ymin = 1e9, ymax = -1e9, hmin = 1e9, hmax = -1e9, fx = 0, fy2 = 0, slip = 0;
+  const std::size_t nj = joints.size();
+  std::vector<double> jmin(nj, 1e9), jmax(nj, -1e9), tmin(nj, 1e9), tmax(nj, -1e9);
   SwimResult r;
   for (int i = 0; i < steps; ++i) {
-    const double t = i * 0.004;
+    const double t = i * c.dt;
     const BodyState st = body->state();
-    const auto target = tasks::gait::joint_targets(gp, body->length(), joints, t);
+    const auto target = tasks::gait::joint_targets(gp, length, joints, t);
     body->set_joint_torques(tasks::gait::pd_torques(gp, target, st.joint_positions, st.joint_velocities, effort));
-    s.step();
     if (i == steps - window) x_start = body->state().root.position.x();
+    s.step();
     if (i >= steps - window) {
       const MarkerView m = body->markers();
+      const BodyState now = body->state();
       ymin = std::min(ymin, m.y[tail]);
       ymax = std::max(ymax, m.y[tail]);
-      hmin = std::min(hmin, body->state().heading);
-      hmax = std::max(hmax, body->state().heading);
+      hmin = std::min(hmin, now.heading);
+      hmax = std::max(hmax, now.heading);
+      const auto d = s.coupler->diagnostics();
+      fx += d.at("force_x") / window;
+      fy2 += d.at("force_y") * d.at("force_y") / window;
+      slip += d.at("slip_rms") / window;
+      for (std::size_t j = 0; j < nj; ++j) {
+        jmin[j] = std::min(jmin[j], now.joint_positions[j]);
+        jmax[j] = std::max(jmax[j], now.joint_positions[j]);
+        tmin[j] = std::min(tmin[j], target.angle[j]);
+        tmax[j] = std::max(tmax[j], target.angle[j]);
+      }
     }
-    if (verbose && i % 50 == 0)
-      std::printf("  f=%.1f t=%.2f x=%.4f vx=%.4f heading=%.3f\n", frequency, t, body->state().root.position.x(),
-                  body->state().root.velocity.x(), body->state().heading);
+    if (c.verbose && (i % c.verbose_every == 0))
+      std::printf("  f=%.1f t=%.3f x=%.4f vx=%.4f heading=%.3f force_x=%.4f force_y=%.4f slip=%.4f\n", c.frequency, t,
+                  body->state().root.position.x(), body->state().root.velocity.x(), body->state().heading,
+                  s.coupler->diagnostics().at("force_x"), s.coupler->diagnostics().at("force_y"), s.coupler->diagnostics().at("slip_rms"));
+  }
+  if (c.profile) {
+    // Lateral and axial profiles through the head's centre of mass (z at its height): density
+    // deviation, u_x, u_y (lattice units).
+    const Grid& g = s.fluid->grid();
+    const FieldView u = s.fluid->velocity(), rho = s.fluid->density();
+    const Eigen::Vector3d p = body->state().root.position;
+    const int cx = int(std::lround((p.x() - g.origin[0]) / g.dx)), cy = int(std::lround((p.y() - g.origin[1]) / g.dx)),
+              cz = int(std::lround((p.z() - g.origin[2]) / g.dx));
+    std::printf("profile across y at x cell %d, z cell %d (rho-1, ux, uy) lattice:\n", cx, cz);
+    for (int y = 0; y < g.ny; ++y) {
+      const std::size_t i = g.index(cx, y, cz);
+      std::printf("  y %3d  %+.5f %+.5f %+.5f\n", y, rho.data[i] - 1.0, u.data[i], u.data[u.component_stride + i]);
+    }
+    std::printf("profile along x at y cell %d, z cell %d (rho-1, ux, uy):\n", cy, cz);
+    for (int x = 0; x < g.nx; x += 2) {
+      const std::size_t i = g.index(x, cy, cz);
+      std::printf("  x %3d  %+.5f %+.5f %+.5f\n", x, rho.data[i] - 1.0, u.data[i], u.data[u.component_stride + i]);
+    }
+    float rmin = 1e9f, rmax = -1e9f;
+    for (std::size_t i = 0; i < g.cells(); ++i) {
+      rmin = std::min(rmin, rho.data[i]);
+      rmax = std::max(rmax, rho.data[i]);
+    }
+    std::printf("density range %.5f .. %.5f\n", double(rmin), double(rmax));
   }
   const BodyState end = body->state();
   r.final_x = end.root.position.x();
   r.finite = std::isfinite(r.final_x);
-  const double U = (r.final_x - x_start) / 1.0;
-  r.speed_bl = U / body->length();
+  const double U = (r.final_x - x_start) / c.window;
+  r.speed_bl = U / length;
   r.tail_pp = ymax - ymin;
   r.heading_pp = hmax - hmin;
-  r.strouhal = U > 0 ? frequency * r.tail_pp / U : 0.0;
+  r.strouhal = U > 0 ? c.frequency * r.tail_pp / U : 0.0;
+  r.force_x = fx;
+  r.force_y_rms = std::sqrt(fy2);
+  r.slip_rms = slip;
+  for (std::size_t j = 0; j < nj; ++j) {
+    r.joint_pp.push_back(jmax[j] - jmin[j]);
+    r.joint_target_pp.push_back(tmax[j] - tmin[j]);
+  }
   return r;
+}
+
+inline SwimResult swim(double frequency, std::vector<std::int64_t> cells, int markers, double seconds, bool verbose = true,
+                       Backend backend = Backend::Cpu, int threads = 2, double kp = 1.0, double joint_damping = 0.005,
+                       const std::map<std::string, Value>& coupler = {}, double amplitude = 1.0, double kd = 0.0,
+                       const std::vector<std::pair<std::string, Value>>& fluid_extra = {}) {
+  SwimCase c;
+  c.frequency = frequency;
+  c.cells = std::move(cells);
+  c.markers = markers;
+  c.seconds = seconds;
+  c.verbose = verbose;
+  c.backend = backend;
+  c.threads = threads;
+  c.kp = kp;
+  c.joint_damping = joint_damping;
+  c.coupler = coupler;
+  c.amplitude = amplitude;
+  c.kd = kd;
+  c.fluid_extra = fluid_extra;
+  return swim_case(c);
 }
 
 }  // namespace rheo::ibm::test

@@ -71,13 +71,44 @@ TEST(Long, SwimmingPapersGrid) {
   EXPECT_GT(fast.speed_bl, slow.speed_bl);
 }
 
-// Hand experiments: SWIM_F, SWIM_KP, SWIM_KD, SWIM_DAMP, SWIM_T, SWIM_CELLS (nx,ny,nz), SWIM_MARKERS.
+// Hand experiments (README "Why the fish did not swim"): env SWIM_F, SWIM_KP, SWIM_KD, SWIM_DAMP,
+// SWIM_T, SWIM_CELLS (nx,ny,nz), SWIM_MARKERS, SWIM_RELAX, SWIM_SPONGE, SWIM_DX, SWIM_DT,
+// SWIM_ROOT (free | fixed | towed), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
+// SWIM_AMP, SWIM_ITER, SWIM_THICK, SWIM_COUPLING (implicit | explicit), SWIM_VERBOSE (print every N steps),
+// SWIM_COLLISION, SWIM_LES, SWIM_NU, SWIM_CSMAG (fluid keys), SWIM_TWOSTEP (0: one-step prediction), SWIM_PROFILE.
 TEST(Long, SwimExperiment) {
   auto env = [](const char* k, double d) { const char* v = std::getenv(k); return v ? std::atof(v) : d; };
-  std::vector<std::int64_t> cells = {100, 32, 16};
-  if (const char* c = std::getenv("SWIM_CELLS")) std::sscanf(c, "%ld,%ld,%ld", &cells[0], &cells[1], &cells[2]);
-  const SwimResult r = swim(env("SWIM_F", 2.0), cells, int(env("SWIM_MARKERS", 2000)), env("SWIM_T", 3.0), true, Backend::Cpu, 2,
-                            env("SWIM_KP", 0.3), env("SWIM_DAMP", 0.005), {{"relaxation", env("SWIM_RELAX", 0.5)}}, 1.0,
-                            env("SWIM_KD", 0.0), {{"sponge_cells", std::int64_t(env("SWIM_SPONGE", 8))}});
-  std::printf("experiment: %.3f BL/s, tail %.3f m, St %.3f\n", r.speed_bl, r.tail_pp, r.strouhal);
+  auto envs = [](const char* k, const char* d) { const char* v = std::getenv(k); return std::string(v ? v : d); };
+  SwimCase c;
+  if (const char* cells = std::getenv("SWIM_CELLS")) std::sscanf(cells, "%ld,%ld,%ld", &c.cells[0], &c.cells[1], &c.cells[2]);
+  c.frequency = env("SWIM_F", 2.0);
+  c.markers = int(env("SWIM_MARKERS", 2000));
+  c.seconds = env("SWIM_T", 3.0);
+  c.verbose = env("SWIM_VERBOSE", 0) != 0;
+  c.verbose_every = std::max(1, int(env("SWIM_VERBOSE", 50)));
+  c.kp = env("SWIM_KP", 1.0);
+  c.kd = env("SWIM_KD", 0.0);
+  c.joint_damping = env("SWIM_DAMP", 0.005);
+  c.amplitude = env("SWIM_AMP", 1.0);
+  c.dx = env("SWIM_DX", 0.02);
+  c.dt = env("SWIM_DT", 0.004);
+  c.coupler = {{"relaxation", env("SWIM_RELAX", 0.5)}, {"iterations", std::int64_t(env("SWIM_ITER", 1))},
+               {"thickness", env("SWIM_THICK", 1.0)}, {"coupling", envs("SWIM_COUPLING", "implicit")},
+               {"two_step_prediction", env("SWIM_TWOSTEP", 1) != 0}};
+  c.fluid_extra = {{"sponge_cells", std::int64_t(env("SWIM_SPONGE", 8))}, {"collision", envs("SWIM_COLLISION", "bgk")},
+                   {"les", envs("SWIM_LES", "smagorinsky")}};
+  if (std::getenv("SWIM_NU")) c.fluid_extra.push_back({"viscosity", env("SWIM_NU", 1e-4)});
+  if (std::getenv("SWIM_CSMAG")) c.fluid_extra.push_back({"smagorinsky_constant", env("SWIM_CSMAG", 0.1)});
+  const std::string root = envs("SWIM_ROOT", "free"), joints = envs("SWIM_JOINTS", "pd");
+  c.root = root == "fixed" ? Root::Fixed : root == "towed" ? Root::Towed : Root::Free;
+  c.joints = joints == "prescribed" ? Joints::Prescribed : joints == "straight" ? Joints::Straight : Joints::Pd;
+  c.tow_speed = env("SWIM_TOW", 0.0);
+  c.profile = env("SWIM_PROFILE", 0) != 0;
+  const SwimResult r = swim_case(c);
+  std::printf("experiment: root %s joints %s f %.1f: %.3f BL/s, tail %.4f m, St %.3f, head yaw pp %.3f rad, force_x %.5f N, "
+              "force_y rms %.4f N, slip %.4f m/s\n",
+              root.c_str(), joints.c_str(), c.frequency, r.speed_bl, r.tail_pp, r.strouhal, r.heading_pp, r.force_x, r.force_y_rms,
+              r.slip_rms);
+  for (std::size_t j = 0; j < r.joint_pp.size(); ++j)
+    std::printf("  joint %zu: achieved pp %.4f rad, commanded pp %.4f rad\n", j, r.joint_pp[j], r.joint_target_pp[j]);
 }

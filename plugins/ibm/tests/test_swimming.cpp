@@ -49,3 +49,26 @@ TEST(SwimmingValidation, PassiveFishDriftsWithTheFlow) {
   EXPECT_LT(*std::max_element(vx.begin(), vx.end()), 1.05 * 0.2);
   EXPECT_LT(std::abs(body->state().root.velocity.y()), 0.1 * 0.2);
 }
+
+// A straight fish towed forward at 0.1 m/s through still water on the paper's lattice (tau 0.503,
+// BGK + Smagorinsky) is a steady, symmetric problem: the lateral force must stay ~0. With the
+// one-step prediction the marker force grew a period-2 (sign flip every step) mode from ~0.5 s to
+// a lateral force of 11 N rms and a slip of 0.1 m/s (README); with the two-step prediction the
+// measured rms lateral force is 7e-5 N and the slip 0.002 m/s. Bounds: lateral force below 1% of
+// the drag (0.14 N measured here; the unstable run was 80x the drag), slip below 10% of the tow speed.
+TEST(SwimmingValidation, TowedStraightFishStaysSymmetric) {
+  SwimCase c;
+  c.root = Root::Towed;
+  c.joints = Joints::Straight;
+  c.tow_speed = 0.1;
+  c.seconds = 1.5;  // unfiltered, the lateral force was ~5 N by then
+  c.window = 0.5;
+  const SwimResult r = swim_case(c);
+  std::printf("towed straight fish, 0.1 m/s: drag %.4f N, lateral rms %.2e N, slip %.4f m/s, moved %.4f BL/s\n", -r.force_x,
+              r.force_y_rms, r.slip_rms, r.speed_bl);
+  ASSERT_TRUE(r.finite);
+  EXPECT_NEAR(r.speed_bl * 0.32, 0.1, 1e-9);  // the prescribed root motion is followed exactly
+  EXPECT_GT(-r.force_x, 0.0);                  // drag opposes the motion
+  EXPECT_LT(r.force_y_rms, 0.01 * std::abs(r.force_x));
+  EXPECT_LT(r.slip_rms, 0.01);
+}
