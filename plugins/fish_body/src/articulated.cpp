@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace rheo::fish {
@@ -128,6 +129,32 @@ struct Workspace {
 };
 thread_local Workspace workspace;
 
+// sin and cos of the last angle of each hinge (per thread, per model): kinematics at one
+// configuration is asked for many times per step (the coupled solve's Jacobian columns, the mass
+// matrices); the same input gives the same bits.
+struct AngleCache {
+  const void* owner = nullptr;
+  std::vector<double> angle, c, s;
+};
+thread_local AngleCache angle_cache;
+void cached_sincos(const void* owner, int i, int n, double angle, double& c, double& s) {
+  AngleCache& a = angle_cache;
+  if (a.owner != owner || a.angle.size() != std::size_t(n)) {
+    a.owner = owner;
+    a.angle.assign(std::size_t(n), std::numeric_limits<double>::quiet_NaN());  // NaN never equals
+    a.c.assign(std::size_t(n), 1.0);
+    a.s.assign(std::size_t(n), 0.0);
+  }
+  const std::size_t k = std::size_t(i);
+  if (a.angle[k] != angle) {
+    a.angle[k] = angle;
+    a.c[k] = std::cos(angle);
+    a.s[k] = std::sin(angle);
+  }
+  c = a.c[k];
+  s = a.s[k];
+}
+
 int joint_axis(JointType t) {
   switch (t) {
     case JointType::Px: return 3;
@@ -153,8 +180,9 @@ Transform Model::parent_transform(int i, const VecX& q) const {
     if (t == JointType::Px || t == JointType::Py || t == JointType::Pz) {
       X.r[int(t) - int(JointType::Px)] += q[iq];
     } else {
-      const int axis = int(t) - int(JointType::Rx), a = (axis + 1) % 3, b = (axis + 2) % 3;
-      const double c = std::cos(q[iq]), s = std::sin(q[iq]);
+      const int axis = int(t) - int(JointType::Rx), a = axis == 2 ? 0 : axis + 1, b = axis == 0 ? 2 : axis - 1;
+      double c, s;
+      cached_sincos(this, i, num_bodies(), q[iq], c, s);
       X.E(a, a) = c;  // rotation_about(axis, q)^T
       X.E(a, b) = s;
       X.E(b, a) = -s;
