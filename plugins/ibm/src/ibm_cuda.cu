@@ -472,9 +472,12 @@ struct Ibm::Device {
   double* mapped_device = nullptr;
   Frames start{}, end{};
   std::vector<double> frames_scratch;
+  cudaEvent_t wrenches_done = nullptr;     // recorded after the wrench reduction
+  std::int64_t pending_step = 0;           // fluid steps_done() when that step was exchanged
   ~Device() {
     if (pinned) cudaFreeHost(pinned);
     if (mapped) cudaFreeHost(mapped);
+    if (wrenches_done) cudaEventDestroy(wrenches_done);
   }
 };
 
@@ -492,6 +495,7 @@ static bool rig_eligible(const std::vector<Body*>& bodies, const std::vector<boo
 bool Ibm::exchange_device_rig() {
   Device& dev = *device_;
   if (!device_markers_) return false;
+  finish_device_step();  // the last step's sums, before their buffers and frames are reused
   const Grid& grid = fluid_->grid();
   cudaStream_t stream = static_cast<cudaStream_t>(fluid_->stream());
   if (dev.rig_ready && dev.rig_bodies != bodies_) dev.rig_ready = false;
@@ -551,6 +555,7 @@ bool Ibm::exchange_device_rig() {
     if (!dev.mapped) {
       check(cudaHostAlloc(&dev.mapped, 2 * 512 * sizeof(double), cudaHostAllocMapped), "cudaHostAlloc (mapped)");
       check(cudaHostGetDevicePointer(reinterpret_cast<void**>(&dev.mapped_device), dev.mapped, 0), "cudaHostGetDevicePointer");
+      check(cudaEventCreateWithFlags(&dev.wrenches_done, cudaEventDisableTiming), "cudaEventCreate");
     }
     if (normalize_) {
       dev.scratch.ensure(grid.cells());
@@ -625,11 +630,24 @@ bool Ibm::exchange_device_rig() {
   rig_slip_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, m, n, f.data);
   rig_wrench_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, wrench_partial, dev.mapped_device + 512, dev.tickets.p + 1);
   check(cudaGetLastError(), "launch");
-  check(cudaStreamSynchronize(stream), "synchronize (wrenches)");
+  check(cudaEventRecord(dev.wrenches_done, stream), "cudaEventRecord");
   dev.force_clean = true;
   dev.force_field = f.data;
+  dev.pending_step = fluid_->steps_done();
+  device_step_pending_ = true;  // wrenches, slip, overlap range: read on demand (finish_device_step)
+  diagnostics_["markers"] = double(n);
+  return true;
+}
 
-  // Wrenches about the centres of mass (the start frames' pose), diagnostics as the host path.
+void Ibm::finish_device_step_impl() const {
+  Device& dev = *device_;
+  device_step_pending_ = false;
+  check(cudaEventSynchronize(dev.wrenches_done), "synchronize (wrenches)");
+  if (fluid_->steps_done() < dev.pending_step || dev.rig_bodies != bodies_) return;  // reset or re-attached since: stale
+  const std::size_t n = dev.rig_n;
+  const int links = dev.rig_links;
+  const double* wrench = dev.mapped + 512;  // links x 6 + 3
+  // Wrenches about the centres of mass (the step's start frames), diagnostics as the host path.
   for (std::size_t b = 0; b < bodies_.size(); ++b) {
     Eigen::Vector3d F = Eigen::Vector3d::Zero(), T = Eigen::Vector3d::Zero();
     std::vector<Eigen::Vector3d> com(bodies_[b]->num_links());
@@ -654,11 +672,9 @@ bool Ibm::exchange_device_rig() {
     diagnostics_[p + "forcing_fraction_min"] = 1.0;
   }
   const double* tail = wrench + std::size_t(links) * kWrenchDoubles;
-  diagnostics_["slip_rms"] = std::sqrt(tail[0] / double(n)) * grid.velocity_scale();
+  diagnostics_["slip_rms"] = std::sqrt(tail[0] / double(n)) * fluid_->grid().velocity_scale();
   diagnostics_["overlap_min"] = tail[1];
   diagnostics_["overlap_max"] = tail[2];
-  diagnostics_["markers"] = double(n);
-  return true;
 }
 
 void Ibm::exchange_device() {
@@ -666,6 +682,7 @@ void Ibm::exchange_device() {
   if (exchange_device_rig()) return;
   device_rig_active_ = false;
   device_->force_clean = false;  // the per-marker path spreads elsewhere
+  device_step_pending_ = false;   // its diagnostics replace the markers-on-device path's
   gather_markers();
   exchange_device_markers();
   reduce_wrenches();

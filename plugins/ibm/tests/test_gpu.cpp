@@ -188,6 +188,19 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
                 "solve %.4f ms), body %.4f ms; (coupling + body) / fluid = %.1f%%\n",
                 device_markers ? "markers on the device" : "per-marker path", 1e3 * fluid_s / n, 1e3 * markers_s / n, 1e3 * exchange_s / n,
                 solve_ms / n, 1e3 * body_s / n, 100 * ratio);
+    // The same steps as the runner takes them (no synchronisation between the parts): the time a
+    // whole coupled step adds to the fluid step alone, both averaged over n steps.
+    auto t0 = clock::now();
+    for (int i = 0; i < n; ++i) s.step();
+    (void)s.coupler->diagnostics();  // reads the last step's wrench sums (exchange() does not wait for them)
+    s.fluid->synchronize();
+    auto t1 = clock::now();
+    for (int i = 0; i < n; ++i) s.fluid->step();
+    s.fluid->synchronize();
+    auto t2 = clock::now();
+    const double full = std::chrono::duration<double>(t1 - t0).count() / n, alone = std::chrono::duration<double>(t2 - t1).count() / n;
+    std::printf("per step, unsynchronised, %s: coupled step %.4f ms, fluid step alone %.4f ms: coupling + body add %.1f%%\n",
+                device_markers ? "markers on the device" : "per-marker path", 1e3 * full, 1e3 * alone, 100 * (full - alone) / alone);
     if (device_markers) {
       EXPECT_TRUE(s.coupler->device_markers_active());
       rig_ratio = ratio;

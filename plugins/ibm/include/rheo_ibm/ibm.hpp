@@ -48,10 +48,16 @@ class Ibm final : public Coupler {
   void attach(FluidSolver& fluid, std::span<Body* const> bodies) override;
   void reset(std::uint64_t seed) override;
   void exchange() override;
-  std::map<std::string, double> diagnostics() const override { return diagnostics_; }
+  std::map<std::string, double> diagnostics() const override {
+    finish_device_step();
+    return diagnostics_;
+  }
 
   // Per-body, per-link wrenches handed out by the last exchange (tests).
-  const std::vector<std::vector<Wrench>>& wrenches() const { return wrenches_; }
+  const std::vector<std::vector<Wrench>>& wrenches() const {
+    finish_device_step();
+    return wrenches_;
+  }
   const Markers& markers() const { return m_; }
   double last_exchange_seconds() const { return seconds_; }
   // Device fluid: markers of bodies with a skinning rig (and implicit coupling) live on the GPU
@@ -88,13 +94,24 @@ class Ibm final : public Coupler {
   std::vector<Body*> bodies_;
   Markers m_;
   std::vector<float> scratch_;  // host: scalar grid for the overlap sums
-  std::vector<std::vector<Wrench>> wrenches_;
-  std::map<std::string, double> diagnostics_;
+  mutable std::vector<std::vector<Wrench>> wrenches_;  // mutable: the device path fills them on demand
+  mutable std::map<std::string, double> diagnostics_;
   double seconds_ = 0;
   struct Device;
   Device* device_ = nullptr;  // CUDA buffers when the fluid lives on the device
   bool device_markers_ = true, device_rig_active_ = false;
+  // Markers on the device: the step's wrench and slip sums are read when first asked for (or by
+  // the next exchange), so exchange() returns without waiting for them.
+  mutable bool device_step_pending_ = false;
+  void finish_device_step() const {
+    if (device_step_pending_) finish_device_step_impl();
+  }
+  void finish_device_step_impl() const;
 };
+
+#ifndef RHEO_IBM_CUDA
+inline void Ibm::finish_device_step_impl() const {}
+#endif
 
 // Host kernels on lattice fields (exposed for tests): interpolation of a vector field
 // (component stride `stride`) at markers, and deterministic spreading of marker values into a
