@@ -561,6 +561,8 @@ bool Ibm::exchange_device_rig() {
       dev.scratch.ensure(grid.cells());
       check(cudaMemset(dev.scratch.p, 0, grid.cells() * sizeof(float)), "clear scratch");  // kept clear by rig_force_kernel
     }
+    // The uploads and clears above ran outside the fluid's stream: complete them before its kernels.
+    check(cudaDeviceSynchronize(), "synchronize (rig upload)");
     dev.rig_ready = true;
     dev.force_clean = false;
     dev.rig_bodies = bodies_;
