@@ -65,6 +65,22 @@ struct MarkerPtrs {
   double *X, *Y, *Z, *U, *V, *W, *dV, *us, *vs, *ws, *S, *Fx, *Fy, *Fz, *tx, *ty, *tz;
 };
 
+// two_step_prediction (ibm.cpp exchange_host): the prediction becomes the mean of this step's and
+// the last step's; `prev` keeps this step's (on the first step, prev = now).
+__device__ inline double two_step(double now, double* prev, bool first) {
+  const double before = first ? now : *prev;
+  *prev = now;
+  return 0.5 * (now + before);
+}
+
+__global__ void two_step_kernel(MarkerPtrs m, double* prev, std::size_t n, bool first) {
+  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  if (i >= n) return;
+  m.us[i] = two_step(m.us[i], &prev[i], first);
+  m.vs[i] = two_step(m.vs[i], &prev[n + i], first);
+  m.ws[i] = two_step(m.ws[i], &prev[2 * n + i], first);
+}
+
 __global__ void predict_kernel(bool peskin, Dims g, const float* u, const float* f, MarkerPtrs m, std::size_t n) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
@@ -175,6 +191,7 @@ struct Rig {
 struct RigMarkers {
   double *X, *Y, *Z, *us, *vs, *ws, *S, *Fx, *Fy, *Fz, *U, *V, *W, *slip2;
   double *Xp, *Yp, *Zp;  // the previous step's positions: where the force field holds our spreading
+  double *usp, *vsp, *wsp;  // the previous step's prediction (two_step_prediction)
 };
 struct Scales {
   double origin[3], dx, vs, cell_mass, relaxation, to_newton;
@@ -254,7 +271,7 @@ __device__ inline void marker_lane(std::size_t& i, int& lane) {
 
 // Positions by skinning, predicted momentum m* = I[u + f/2], the volumes spread for the overlap.
 __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* u,
-                                   const float* f, float* scratch) {
+                                   const float* f, float* scratch, int two_step_mode) {  // 0 off, 1 first step, 2 on
   std::size_t i;
   int lane;
   marker_lane(i, lane);
@@ -285,9 +302,15 @@ __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, 
     m.X[i] = X;
     m.Y[i] = Y;
     m.Z[i] = Z;
-    m.us[i] = acc[0] + 0.5 * acc[3];
-    m.vs[i] = acc[1] + 0.5 * acc[4];
-    m.ws[i] = acc[2] + 0.5 * acc[5];
+    double now[3] = {acc[0] + 0.5 * acc[3], acc[1] + 0.5 * acc[4], acc[2] + 0.5 * acc[5]};
+    if (two_step_mode) {
+      now[0] = two_step(now[0], &m.usp[i], two_step_mode == 1);
+      now[1] = two_step(now[1], &m.vsp[i], two_step_mode == 1);
+      now[2] = two_step(now[2], &m.wsp[i], two_step_mode == 1);
+    }
+    m.us[i] = now[0];
+    m.vs[i] = now[1];
+    m.ws[i] = now[2];
   }
   if (scratch) {
     const double dV = rig.dV[i];
@@ -454,10 +477,12 @@ struct Ibm::Device {
   DeviceArray<double> markers;  // 17 x n
   DeviceArray<float> scratch;   // one scalar grid
   DeviceArray<unsigned char> frozen;  // per marker: implicitly coupled (no multi-direct passes)
+  DeviceArray<double> prev;           // per-marker path: last step's prediction (two_step_prediction)
   double* pinned = nullptr;     // host staging, 17 x n
   std::size_t pinned_n = 0;
   // Markers on the device (exchange_device_rig): the rig, uploaded once.
   bool rig_ready = false;
+  int last_path = 0;              // 1: markers on the device, 2: per marker (their predictions differ)
   bool force_clean = false;       // the force field holds exactly the last rig step's spreading
   float* force_field = nullptr;   // ... of this field
   std::vector<Body*> rig_bodies;  // the bodies the rig was built for (attach may change them)
@@ -541,8 +566,8 @@ bool Ibm::exchange_device_rig() {
     dev.rig_weight.ensure(2 * n);
     dev.rig_link.ensure(2 * n);
     dev.rig_dV.ensure(n);
-    dev.rig_state.ensure(17 * n);
-    check(cudaMemset(dev.rig_state.p, 0, 17 * n * sizeof(double)), "clear marker state");
+    dev.rig_state.ensure(20 * n);
+    check(cudaMemset(dev.rig_state.p, 0, 20 * n * sizeof(double)), "clear marker state");
     check(cudaMemcpy(dev.rig_offset.p, offset.data(), offset.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
     check(cudaMemcpy(dev.rig_weight.p, weight.data(), weight.size() * sizeof(double), cudaMemcpyHostToDevice), "upload rig");
     check(cudaMemcpy(dev.rig_link.p, link.data(), link.size() * sizeof(int), cudaMemcpyHostToDevice), "upload rig");
@@ -565,11 +590,13 @@ bool Ibm::exchange_device_rig() {
     check(cudaDeviceSynchronize(), "synchronize (rig upload)");
     dev.rig_ready = true;
     dev.force_clean = false;
+    prev_us_.clear();  // no previous prediction in the new marker state
     dev.rig_bodies = bodies_;
     wrenches_.assign(bodies_.size(), {});
     for (std::size_t b = 0; b < bodies_.size(); ++b) wrenches_[b].assign(bodies_[b]->num_links(), Wrench{});
   }
   device_rig_active_ = true;
+  if (dev.last_path != 1) prev_us_.clear();
   const std::size_t n = dev.rig_n;
   const int links = dev.rig_links;
   const bool peskin = kernel_ == Kernel::Peskin4;
@@ -577,7 +604,8 @@ bool Ibm::exchange_device_rig() {
   const Rig rig{dev.rig_offset.p, dev.rig_link.p, dev.rig_weight.p, dev.rig_dV.p, n, links};
   double* st = dev.rig_state.p;
   RigMarkers m;
-  double** arrays[] = {&m.X, &m.Y, &m.Z, &m.us, &m.vs, &m.ws, &m.S, &m.Fx, &m.Fy, &m.Fz, &m.U, &m.V, &m.W, &m.slip2, &m.Xp, &m.Yp, &m.Zp};
+  double** arrays[] = {&m.X,  &m.Y,  &m.Z,     &m.us, &m.vs, &m.ws, &m.S,   &m.Fx,  &m.Fy,  &m.Fz,
+                       &m.U,  &m.V,  &m.W,     &m.slip2, &m.Xp, &m.Yp, &m.Zp, &m.usp, &m.vsp, &m.wsp};
   for (std::size_t a = 0; a < sizeof(arrays) / sizeof(arrays[0]); ++a) *arrays[a] = st + a * n;
   Scales sc;
   for (int d = 0; d < 3; ++d) sc.origin[d] = grid.origin[d];
@@ -602,7 +630,8 @@ bool Ibm::exchange_device_rig() {
                                               bodies_[b]->num_links() * skinning::kFrameDoubles));
   const FieldView u = fluid_->velocity();
   FieldView f = fluid_->force();
-  rig_predict_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, u.data, f.data, scratch);
+  rig_predict_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, u.data, f.data, scratch,
+                                                               two_step_mode(n));
   // The force field holds only what this path spread last step (same field, nothing since): the
   // overlap kernel clears those cells (~1000 x fewer writes than the whole field); else all of it.
   const bool selective_clear = dev.force_clean && dev.force_field == f.data;
@@ -679,9 +708,23 @@ void Ibm::finish_device_step_impl() const {
   diagnostics_["overlap_max"] = tail[2];
 }
 
+int Ibm::two_step_mode(std::size_t n) {
+  if (!two_step_) return 0;
+  if (prev_us_.size() != 3 * n) {  // on the device paths only a flag: the values live on the GPU
+    prev_us_.assign(3 * n, 0.0);
+    return 1;
+  }
+  return 2;
+}
+
 void Ibm::exchange_device() {
   if (!device_) device_ = new Device;
-  if (exchange_device_rig()) return;
+  if (exchange_device_rig()) {
+    device_->last_path = 1;
+    return;
+  }
+  if (device_->last_path != 2) prev_us_.clear();  // the previous prediction lives on the other path
+  device_->last_path = 2;
   device_rig_active_ = false;
   device_->force_clean = false;  // the per-marker path spreads elsewhere
   device_step_pending_ = false;   // its diagnostics replace the markers-on-device path's
@@ -719,6 +762,10 @@ void Ibm::exchange_device_markers() {
   const FieldView u = fluid_->velocity();
   FieldView f = fluid_->force();
   predict_kernel<<<blocks, threads, 0, stream>>>(peskin, g, u.data, f.data, m, n);
+  if (const int mode = two_step_mode(n)) {
+    dev.prev.ensure(3 * n);
+    two_step_kernel<<<blocks, threads, 0, stream>>>(m, dev.prev.p, n, mode == 1);
+  }
   fluid_->clear_force();
   f = fluid_->force();
   if (normalize_) {

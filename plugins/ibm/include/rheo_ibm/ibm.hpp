@@ -107,6 +107,9 @@ class Ibm final : public Coupler {
     if (device_step_pending_) finish_device_step_impl();
   }
   void finish_device_step_impl() const;
+  // Device paths' two_step_prediction: 0 off, 1 first step (no previous prediction on the device:
+  // prev_us_, cleared by attach() and reset(), marks it), 2 on.
+  int two_step_mode(std::size_t n);
 };
 
 #ifndef RHEO_IBM_CUDA
