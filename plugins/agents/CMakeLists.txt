@@ -1,9 +1,12 @@
 # Agents: sac, flow_estimator, estimated_flow_controller, open_loop (one plugin library, libtorch).
 find_package(Torch REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(OpenMP REQUIRED)  # the SAC update's two jobs (libgomp, the runtime libtorch uses)
 
 add_library(rheo_agents_core STATIC
   src/npz.cpp
+  src/job_pair.cpp
+  src/kernels.cpp
   src/nn.cpp
   src/replay_buffer.cpp
   src/sac.cpp
@@ -16,8 +19,10 @@ target_include_directories(rheo_agents_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/i
 target_include_directories(rheo_agents_core PRIVATE ${PROJECT_SOURCE_DIR}/plugins/tasks/include)
 # torch as a SYSTEM include: its headers are not warning-clean under RHEO_WARNINGS.
 target_include_directories(rheo_agents_core SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
-target_link_libraries(rheo_agents_core PUBLIC rheo::api ${TORCH_LIBRARIES} PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS})
+target_link_libraries(rheo_agents_core PUBLIC rheo::api ${TORCH_LIBRARIES} PRIVATE ZLIB::ZLIB OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
 set_target_properties(rheo_agents_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# sqrt without errno (never set for these finite inputs) is what lets the Adam loop vectorise (8x).
+set_source_files_properties(src/kernels.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
 target_compile_options(rheo_agents_core PRIVATE ${RHEO_WARNINGS})
 
 rheo_add_plugin(agents SOURCES src/plugin.cpp LIBRARIES rheo_agents_core)
@@ -31,6 +36,7 @@ add_executable(rheo_agents_tests
   tests/test_sac.cpp
   tests/test_open_loop.cpp
   tests/test_flow_estimator.cpp
+  tests/test_kernels.cpp
 )
 target_link_libraries(rheo_agents_tests PRIVATE rheo_agents_core GTest::gtest_main)
 target_compile_options(rheo_agents_tests PRIVATE ${RHEO_WARNINGS})

@@ -162,6 +162,17 @@ void Adam::step_flat(const torch::Tensor& grad) {
   flat_.addcdiv_(m_flat_, denom_, -step_size);
 }
 
+kernels::AdamCoefficients Adam::begin_flat_step() {
+  if (!flat_.defined()) throw Error("Adam::begin_flat_step on an optimiser built from separate tensors");
+  ++step_;
+  const double bias1 = 1.0 - std::pow(beta1_, double(step_));
+  const double bias2 = 1.0 - std::pow(beta2_, double(step_));
+  // float32 coefficients, as the tensor operations of step() apply their double scalars.
+  return {static_cast<float>(beta1_), static_cast<float>(1.0 - beta1_), static_cast<float>(beta2_),
+          static_cast<float>(1.0 - beta2_), static_cast<float>(lr_ / bias1), static_cast<float>(std::sqrt(bias2)),
+          static_cast<float>(eps_)};
+}
+
 void Adam::step(const std::vector<torch::Tensor>& grads) {
   torch::NoGradGuard no_grad;
   ++step_;

@@ -3,8 +3,13 @@
 #include <rheo/errors.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <exception>
+#include <functional>
 #include <numbers>
+
+#include <thread>
 
 namespace rheo::agents {
 
@@ -201,11 +206,25 @@ double sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
 
 torch::Tensor zeros(std::initializer_list<std::int64_t> shape) { return torch::zeros(shape, torch::kFloat32); }
 
+kernels::bf16_t* bf16_data(const torch::Tensor& t) {
+  return t.defined() ? reinterpret_cast<kernels::bf16_t*>(t.data_ptr()) : nullptr;
+}
+float* f32(const torch::Tensor& t) { return t.data_ptr<float>(); }
+
+double now_ms() {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+
 }  // namespace
 
 void Sac::build() {
   torch::NoGradGuard no_grad;
-  set_torch_threads(p_.threads, p_.bf16_hidden);
+  // Each GEMM of the update runs on one thread, inside the update's own jobs (run_pair), so
+  // OpenBLAS's pool and libtorch's OpenMP pool both stay at one thread.
+  set_torch_threads(1);
+  if (p_.threads > 1 && !pair_) pair_ = std::make_unique<JobPair>();
+  if (p_.threads < 2) pair_.reset();
   std::vector<std::int64_t> actor_sizes{obs_dim_};
   std::vector<std::int64_t> critic_sizes{obs_dim_ + act_dim_};
   for (auto h : p_.hidden_sizes) {
@@ -221,23 +240,33 @@ void Sac::build() {
   const Mlp target1_init(critic_sizes, rng_), target2_init(critic_sizes, rng_);
   (void)target1_init;
   (void)target2_init;
+  const std::size_t L = actor_sizes.size() - 1;
 
   actor_flat_ = torch::zeros({parameter_count(actor_sizes)}, torch::kFloat32);
-  actor_grad_ = torch::zeros_like(actor_flat_);
-  std::vector<torch::Tensor> aw, ab;
-  actor_grad_weight_.clear();
-  actor_grad_bias_.clear();
+  for (auto& g : actor_grad_) g = torch::zeros_like(actor_flat_);
+  actor_view_ = MlpView{};
+  actor_grad_view_ = {};
+  actor_weight16_.clear();
+  actor_segments_.clear();
   std::int64_t offset = 0;
-  for (std::size_t l = 0; l + 1 < actor_sizes.size(); ++l) {
+  for (std::size_t l = 0; l < L; ++l) {
     const std::int64_t out = actor_sizes[l + 1], in = actor_sizes[l];
-    aw.push_back(actor_flat_.narrow(0, offset, out * in).view({out, in}));
-    actor_grad_weight_.push_back(actor_grad_.narrow(0, offset, out * in).view({out, in}));
+    actor_view_.w.push_back(actor_flat_.narrow(0, offset, out * in).view({out, in}));
+    for (int h = 0; h < 2; ++h) actor_grad_view_[h].w.push_back(actor_grad_[h].narrow(0, offset, out * in).view({out, in}));
+    torch::Tensor w16;
+    if (is_bf16_layer(l, L)) {
+      w16 = torch::zeros({out, in}, torch::kBFloat16);
+      actor_weight16_.push_back(w16);
+    }
+    actor_view_.w16.push_back(w16);
+    actor_segments_.push_back({offset, out * in, bf16_data(w16), nullptr});
     offset += out * in;
-    ab.push_back(actor_flat_.narrow(0, offset, out));
-    actor_grad_bias_.push_back(actor_grad_.narrow(0, offset, out));
+    actor_view_.b.push_back(actor_flat_.narrow(0, offset, out));
+    for (int h = 0; h < 2; ++h) actor_grad_view_[h].b.push_back(actor_grad_[h].narrow(0, offset, out));
+    actor_segments_.push_back({offset, out, nullptr, nullptr});
     offset += out;
   }
-  actor_.net = Mlp(actor_sizes, aw, ab);
+  actor_.net = Mlp(actor_sizes, actor_view_.w, actor_view_.b);
   actor_.net.copy_from(actor_init);
   actor_.log_std_min = p_.log_std_min;
   actor_.log_std_max = p_.log_std_max;
@@ -254,27 +283,59 @@ void Sac::build() {
   critic1_.copy_from(critic1_init);
   critic2_.copy_from(critic2_init);
   targets_.flat.copy_(critics_.flat);
+  for (TwinParams* t : {&critics_, &targets_})
+    for (std::size_t l = 0; l < L; ++l)
+      t->weight16.push_back(is_bf16_layer(l, L) ? torch::zeros({2, critic_sizes[l + 1], critic_sizes[l]}, torch::kBFloat16)
+                                                : torch::Tensor());
+  for (int c = 0; c < 2; ++c) {
+    critic_view_[c] = target_view_[c] = critic_grad_view_[c] = MlpView{};
+    critic_segments_[c].clear();
+    for (std::size_t l = 0; l < L; ++l) {
+      const bool half = is_bf16_layer(l, L);
+      critic_view_[c].w.push_back(critics_.weight[l][c]);
+      critic_view_[c].b.push_back(critics_.bias[l][c]);
+      critic_view_[c].w16.push_back(half ? critics_.weight16[l][c] : torch::Tensor());
+      target_view_[c].w.push_back(targets_.weight[l][c]);
+      target_view_[c].b.push_back(targets_.bias[l][c]);
+      target_view_[c].w16.push_back(half ? targets_.weight16[l][c] : torch::Tensor());
+      critic_grad_view_[c].w.push_back(critic_grads_.weight[l][c]);
+      critic_grad_view_[c].b.push_back(critic_grads_.bias[l][c]);
+      // The targets share the critics' layout, so a stretch has the same offset in both.
+      critic_segments_[c].push_back({offset_in(critics_.flat, critics_.weight[l][c]), critics_.weight[l][c].numel(),
+                                     bf16_data(critic_view_[c].w16[l]), bf16_data(target_view_[c].w16[l])});
+      critic_segments_[c].push_back(
+          {offset_in(critics_.flat, critics_.bias[l][c]), critics_.bias[l][c].numel(), nullptr, nullptr});
+    }
+  }
+  for (MlpView* v : {&actor_view_, &critic_view_[0], &critic_view_[1], &target_view_[0], &target_view_[1]})
+    for (std::size_t l = 0; l < L; ++l) {
+      v->wt.push_back(v->w[l].t());
+      v->w16t.push_back(v->w16[l].defined() ? v->w16[l].t() : torch::Tensor());
+    }
 
   log_alpha_ = torch::full({1}, std::log(p_.initial_alpha), torch::kFloat32).requires_grad_(true);
   actor_opt_ = Adam(actor_flat_, actor_.net.parameters(), p_.actor_lr);
   auto cp = critic1_.parameters();
   for (auto& t : critic2_.parameters()) cp.push_back(t);
   critic_opt_ = Adam(critics_.flat, cp, p_.critic_lr);
-  alpha_opt_ = Adam({log_alpha_}, p_.alpha_lr);
+  alpha_opt_ = Adam(log_alpha_, {log_alpha_}, p_.alpha_lr);
 
+  build_workspace(actor_sizes, critic_sizes);
+  refresh_bf16();
+
+  replay_ = ReplayBuffer();  // free the old buffer first: peak memory one buffer, not two
+  replay_ = ReplayBuffer(static_cast<std::size_t>(p_.replay_size), static_cast<std::size_t>(obs_dim_),
+                         static_cast<std::size_t>(act_dim_));
+  total_steps_ = updates_ = episode_step_ = 0;
+}
+
+void Sac::build_workspace(const std::vector<std::int64_t>& actor_sizes, const std::vector<std::int64_t>& critic_sizes) {
   const std::int64_t B = p_.batch_size, O = obs_dim_, A = act_dim_;
+  const auto bf16 = torch::kBFloat16;
   ws_ = SacWorkspace{};
   ws_.batch = B;
   ws_.actor_in = zeros({2 * B, O});
-  for (auto h : p_.hidden_sizes) {
-    ws_.actor_hidden.push_back(zeros({2 * B, h}));
-    ws_.actor_grad_hidden.push_back(zeros({B, h}));
-    ws_.critic_hidden.push_back(zeros({2, B, h}));
-    ws_.critic_grad_hidden.push_back(zeros({2, B, h}));
-  }
-  ws_.actor_out = zeros({2 * B, 2 * A});
   ws_.noise = zeros({2 * B, A});
-  ws_.action = zeros({2 * B, A});
   ws_.log_prob = zeros({2 * B});
   ws_.critic_in = zeros({B, O + A});
   ws_.target_in = zeros({B, O + A});
@@ -282,43 +343,62 @@ void Sac::build() {
   ws_.reward = zeros({B});
   ws_.not_done = zeros({B});
   ws_.target = zeros({B});
-  ws_.q = zeros({2, B, 1});
-  ws_.grad_q = zeros({2, B, 1});
-  ws_.grad_critic_in = zeros({B, O + A});
-  ws_.grad_actor_out = zeros({B, 2 * A});
   ws_.alpha_grad = zeros({1});
-  actor_weight16_.clear();
-  actor_bias16_.clear();
-  if (p_.bf16_hidden) {
-    const auto bf16 = torch::kBFloat16;
-    const std::size_t L = actor_sizes.size() - 1;
-    std::int64_t widest = 0;
-    for (auto h : p_.hidden_sizes) widest = std::max(widest, h);
-    ws_.actor_in16.resize(L);
-    ws_.critic_in16.resize(L);
+  auto widest = [](const std::vector<std::int64_t>& sizes) { return *std::max_element(sizes.begin(), sizes.end()); };
+  auto make_pass = [&](const std::vector<std::int64_t>& sizes, bool backward) {
+    const std::size_t L = sizes.size() - 1;
+    MlpPass m;
+    m.act.resize(L);
+    m.act16.resize(L);
+    m.z16.resize(L);
+    m.gx16.resize(L);
+    m.gw16.resize(L);
+    m.grad.resize(L + 1);
+    m.grad16.resize(L + 1);
+    for (std::size_t k = 1; k < L; ++k) m.act[k] = zeros({B, sizes[k]});
+    m.out = zeros({B, sizes[L]});
+    if (backward)
+      for (std::size_t k = 1; k <= L; ++k) m.grad[k] = zeros({B, sizes[k]});
     for (std::size_t l = 0; l < L; ++l) {
       if (!is_bf16_layer(l, L)) continue;
-      actor_weight16_.push_back(torch::empty({actor_sizes[l + 1], actor_sizes[l]}, bf16));
-      actor_bias16_.push_back(torch::empty({actor_sizes[l + 1]}, bf16));
-      ws_.actor_in16[l] = torch::zeros({2 * B, actor_sizes[l]}, bf16);
-      ws_.critic_in16[l] = torch::zeros({2, B, critic_sizes[l]}, bf16);
-    }
-    for (TwinParams* t : {&critics_, &targets_})
-      for (std::size_t l = 0; l < L; ++l) {
-        t->weight16.push_back(is_bf16_layer(l, L) ? torch::empty({2, critic_sizes[l + 1], critic_sizes[l]}, bf16) : torch::Tensor());
-        t->bias16.push_back(is_bf16_layer(l, L) ? torch::empty({2, critic_sizes[l + 1]}, bf16) : torch::Tensor());
+      m.act16[l] = torch::zeros({B, sizes[l]}, bf16);
+      m.z16[l] = torch::zeros({B, sizes[l + 1]}, bf16);
+      if (backward) {
+        m.grad16[l + 1] = torch::zeros({B, sizes[l + 1]}, bf16);
+        m.gx16[l] = torch::zeros({B, sizes[l]}, bf16);
+        m.gw16[l] = torch::zeros({sizes[l + 1], sizes[l]}, bf16);
       }
-    ws_.scratch_out16 = torch::zeros({2 * B * widest}, bf16);
-    ws_.scratch_grad16 = torch::zeros({2 * B * widest}, bf16);
-    ws_.scratch_input16 = torch::zeros({2 * B * widest}, bf16);
-    ws_.scratch_weight16 = torch::zeros({widest * widest}, bf16);
-    refresh_bf16();
+    }
+    m.colsum.assign(static_cast<std::size_t>(widest(sizes)), 0.0);
+    return m;
+  };
+  ws_.actor[0] = make_pass(actor_sizes, true);
+  ws_.actor[1] = make_pass(actor_sizes, false);
+  for (int c = 0; c < 2; ++c) {
+    ws_.critic[c] = make_pass(critic_sizes, true);
+    ws_.dq_da[c] = zeros({B, A});
+    ws_.actor_rows[c] = ws_.actor_in.narrow(0, c * B, B);
   }
-
-  replay_ = ReplayBuffer();  // free the old buffer first: peak memory one buffer, not two
-  replay_ = ReplayBuffer(static_cast<std::size_t>(p_.replay_size), static_cast<std::size_t>(obs_dim_),
-                         static_cast<std::size_t>(act_dim_));
-  total_steps_ = updates_ = episode_step_ = 0;
+  // Row halves of the actor's pass on s, each with its own weight-gradient and sum scratch, so
+  // that the two halves of its backward pass can run at once.
+  const std::int64_t half0 = B / 2;
+  for (int h = 0; h < 2; ++h) {
+    const std::int64_t r0 = h == 0 ? 0 : half0, n = h == 0 ? half0 : B - half0;
+    auto rows = [&](const torch::Tensor& t) { return t.defined() ? t.narrow(0, r0, n) : t; };
+    const MlpPass& full = ws_.actor[0];
+    MlpPass v;
+    for (const auto& t : full.act) v.act.push_back(rows(t));
+    for (const auto& t : full.act16) v.act16.push_back(rows(t));
+    for (const auto& t : full.grad) v.grad.push_back(rows(t));
+    for (const auto& t : full.grad16) v.grad16.push_back(rows(t));
+    for (const auto& t : full.gx16) v.gx16.push_back(rows(t));
+    for (const auto& t : full.gw16) v.gw16.push_back(t.defined() ? torch::zeros_like(t) : t);
+    v.z16.resize(full.z16.size());
+    v.out = rows(full.out);
+    v.colsum = full.colsum;
+    ws_.actor_half[h] = std::move(v);
+    ws_.half_rows[h] = ws_.actor_in.narrow(0, r0, n);
+  }
 }
 
 void Sac::reset(std::uint64_t seed) {
@@ -362,9 +442,32 @@ std::map<std::string, double> Sac::observe(const Transition& t) {
 // ---------------------------------------------------------------------------------------------
 // The update: hand-written forward and backward passes on the preallocated workspace. Each step
 // is the matching autograd computation of the SB3 formulation (gradients_manual_and_autograd()
-// keeps that formulation and a test compares the two).
+// keeps that formulation and a test compares the two). The work is split into pairs of
+// independent jobs (the two halves of the actor's batch, the two critics), which run on two
+// threads when `threads` > 1; every GEMM is single-threaded, so the numbers do not depend on it.
+
+double Sac::clock() const { return profile_ ? now_ms() : 0.0; }
+
+void Sac::add_kind(int work, double since_ms) {
+  if (profile_) kind_ms_[std::this_thread::get_id() == caller_ ? 0 : 1][static_cast<std::size_t>(work)] += now_ms() - since_ms;
+}
+
+void Sac::add_phase(int phase, double since_ms) {
+  if (profile_) profile_->phase_ms[phase] += now_ms() - since_ms;
+}
+
+template <class Job>
+void Sac::run_pair(Job&& job) {
+  if (!pair_) {
+    job(0);
+    job(1);
+    return;
+  }
+  pair_->run(std::function<void(int)>(job));
+}
 
 void Sac::draw_batch() {
+  const double t0 = clock();
   const std::int64_t B = ws_.batch;
   const auto O = static_cast<std::size_t>(obs_dim_), A = static_cast<std::size_t>(act_dim_);
   const std::size_t W = O + A;
@@ -387,29 +490,102 @@ void Sac::draw_batch() {
   // Noise for s, then for s' (each row-major [B, A]).
   float* noise = ws_.noise.data_ptr<float>();
   for (std::int64_t i = 0; i < 2 * B * act_dim_; ++i) noise[i] = static_cast<float>(rng_.normal());
+  add_kind(SacProfile::sample, t0);
 }
 
-void Sac::actor_forward() {
-  const auto& weight = actor_.net.weights(), &bias = actor_.net.biases();
-  const std::size_t L = weight.size();
-  torch::Tensor h = ws_.actor_in;
+bool Sac::is_bf16_layer(std::size_t layer, std::size_t layers) const {
+  // Hidden-to-hidden layers only: the first sees raw observations and the last gives Q values
+  // and log-stds, whose rounding to 8 bits would show directly in the losses.
+  return p_.bf16_hidden && layer > 0 && layer + 1 < layers;
+}
+
+void Sac::mlp_forward(const MlpView& net, const torch::Tensor& input, MlpPass& pass) {
+  const std::size_t L = net.w.size();
+  const std::int64_t rows = input.size(0);
   for (std::size_t l = 0; l < L; ++l) {
-    torch::Tensor& out = l + 1 < L ? ws_.actor_hidden[l] : ws_.actor_out;
-    const bool half = is_bf16_layer(l, L);
-    const std::size_t k = half ? l - 1 : 0;  // index among the bf16 layers
-    linear_forward(out, h, weight[l], bias[l], half ? actor_weight16_[k] : torch::Tensor(),
-                   half ? actor_bias16_[k] : torch::Tensor(), half ? ws_.actor_in16[l] : torch::Tensor());
-    if (l + 1 < L) out.relu_();
-    h = out;
+    const bool last = l + 1 == L;
+    torch::Tensor& y = last ? pass.out : pass.act[l + 1];
+    // The next layer's bfloat16 input is written by this layer's epilogue, not by a copy.
+    kernels::bf16_t* y16 = !last && is_bf16_layer(l + 1, L) ? bf16_data(pass.act16[l + 1]) : nullptr;
+    double t0 = clock();
+    if (is_bf16_layer(l, L)) {
+      at::mm_out(pass.z16[l], pass.act16[l], net.w16t[l]);
+      add_kind(SacProfile::gemm_bf16, t0);
+      t0 = clock();
+      kernels::bias_act_from_bf16(bf16_data(pass.z16[l]), f32(y), rows, y.size(1), f32(net.b[l]), !last, y16);
+    } else {
+      at::mm_out(y, l == 0 ? input : pass.act[l], net.wt[l]);
+      add_kind(SacProfile::gemm_f32, t0);
+      t0 = clock();
+      kernels::bias_act(f32(y), rows, y.size(1), f32(net.b[l]), !last, y16);
+    }
+    add_kind(SacProfile::epilogue, t0);
   }
+}
+
+void Sac::mlp_backward(const MlpView& net, const torch::Tensor& input, MlpPass& pass, MlpView* grads,
+                       torch::Tensor input_grad, std::int64_t col0) {
+  const std::size_t L = net.w.size();
+  const std::int64_t rows = input.size(0);
+  double t0 = clock();
+  if (grads) kernels::column_sum(f32(pass.grad[L]), rows, pass.grad[L].size(1), f32(grads->b[L - 1]), pass.colsum.data());
+  add_kind(SacProfile::epilogue, t0);
+  for (std::size_t l = L; l-- > 0;) {
+    const bool half = is_bf16_layer(l, L);
+    const torch::Tensor& g = pass.grad[l + 1];
+    if (grads) {
+      t0 = clock();
+      if (half) {
+        at::mm_out(pass.gw16[l], pass.grad16[l + 1].t(), pass.act16[l]);
+        add_kind(SacProfile::gemm_bf16, t0);
+        t0 = clock();
+        kernels::from_bf16(bf16_data(pass.gw16[l]), f32(grads->w[l]), grads->w[l].numel());
+        add_kind(SacProfile::grad_convert, t0);
+      } else {
+        at::mm_out(grads->w[l], g.t(), l == 0 ? input : pass.act[l]);
+        add_kind(SacProfile::gemm_f32, t0);
+      }
+    }
+    if (l > 0) {
+      // Input gradient, then through the ReLU below (fused with the bias-gradient sum of layer
+      // l - 1 and, when that layer is bfloat16, the bfloat16 copy its GEMMs take).
+      kernels::bf16_t* g16 = is_bf16_layer(l - 1, L) ? bf16_data(pass.grad16[l]) : nullptr;
+      float* bias_grad = grads ? f32(grads->b[l - 1]) : nullptr;
+      float* gl = f32(pass.grad[l]);
+      t0 = clock();
+      if (half) {
+        at::mm_out(pass.gx16[l], pass.grad16[l + 1], net.w16[l]);
+        add_kind(SacProfile::gemm_bf16, t0);
+        t0 = clock();
+        kernels::relu_backward(nullptr, bf16_data(pass.gx16[l]), f32(pass.act[l]), gl, g16, rows, pass.grad[l].size(1),
+                               bias_grad, pass.colsum.data());
+      } else {
+        at::mm_out(pass.grad[l], g, net.w[l]);
+        add_kind(SacProfile::gemm_f32, t0);
+        t0 = clock();
+        kernels::relu_backward(gl, nullptr, f32(pass.act[l]), gl, g16, rows, pass.grad[l].size(1), bias_grad,
+                               pass.colsum.data());
+      }
+      add_kind(SacProfile::epilogue, t0);
+    } else if (input_grad.defined()) {
+      t0 = clock();
+      at::mm_out(input_grad, g, net.w[0].narrow(1, col0, input_grad.size(1)));
+      add_kind(SacProfile::gemm_f32, t0);
+    }
+  }
+}
+
+void Sac::actor_forward_rows(int k) {
+  mlp_forward(actor_view_, ws_.actor_rows[k], ws_.actor[k]);
   // The tanh-squashed Gaussian sample and its log-probability (SquashedGaussianActor::sample).
+  const double t0 = clock();
   const std::int64_t B = ws_.batch, A = act_dim_, W = obs_dim_ + act_dim_;
-  const float* out = ws_.actor_out.data_ptr<float>();
-  const float* noise = ws_.noise.data_ptr<float>();
-  float *action = ws_.action.data_ptr<float>(), *log_prob = ws_.log_prob.data_ptr<float>();
-  float *policy_in = ws_.policy_in.data_ptr<float>(), *target_in = ws_.target_in.data_ptr<float>();
+  const float* out = f32(ws_.actor[k].out);
+  const float* noise = f32(ws_.noise) + k * B * A;
+  float* log_prob = f32(ws_.log_prob) + k * B;
+  float* actions = f32(k == 0 ? ws_.policy_in : ws_.target_in) + obs_dim_;
   const double half_log_2pi = 0.5 * std::log(2.0 * std::numbers::pi), log2 = std::log(2.0);
-  for (std::int64_t r = 0; r < 2 * B; ++r) {
+  for (std::int64_t r = 0; r < B; ++r) {
     double lp = 0;
     for (std::int64_t j = 0; j < A; ++j) {
       const double mean = out[r * 2 * A + j];
@@ -417,15 +593,11 @@ void Sac::actor_forward() {
       const double n = noise[r * A + j];
       const double u = mean + std::exp(log_std) * n;
       lp += -0.5 * n * n - log_std - half_log_2pi - 2.0 * (log2 - u - softplus(-2.0 * u));
-      const auto a = static_cast<float>(std::tanh(u));
-      action[r * A + j] = a;
-      if (r < B)
-        policy_in[r * W + obs_dim_ + j] = a;
-      else
-        target_in[(r - B) * W + obs_dim_ + j] = a;
+      actions[r * W + j] = static_cast<float>(std::tanh(u));
     }
     log_prob[r] = static_cast<float>(lp);
   }
+  add_kind(SacProfile::squash, t0);
 }
 
 double Sac::alpha_gradient(double target_entropy) {
@@ -435,244 +607,209 @@ double Sac::alpha_gradient(double target_entropy) {
   for (std::int64_t b = 0; b < ws_.batch; ++b) mean += double(log_prob[b]) + target_entropy;
   mean /= double(ws_.batch);
   ws_.alpha_grad.data_ptr<float>()[0] = static_cast<float>(-mean);
-  return -double(log_alpha_.item<float>()) * mean;
+  return -double(log_alpha_.data_ptr<float>()[0]) * mean;
 }
 
-bool Sac::is_bf16_layer(std::size_t layer, std::size_t layers) const {
-  // Hidden-to-hidden layers only: the first sees raw observations and the last gives Q values
-  // and log-stds, whose rounding to 8 bits would show directly in the losses.
-  return p_.bf16_hidden && layer > 0 && layer + 1 < layers;
+void Sac::critic_target(double alpha_now) {
+  // y = r + gamma (1 - terminated) (min(Q1', Q2')(s', a') - alpha log pi(a'|s')); the targets'
+  // outputs are in ws_.critic[c].out.
+  const std::int64_t B = ws_.batch;
+  const float *q1 = f32(ws_.critic[0].out), *q2 = f32(ws_.critic[1].out);
+  const float *reward = ws_.reward.data_ptr<float>(), *not_done = ws_.not_done.data_ptr<float>();
+  const float* log_prob = ws_.log_prob.data_ptr<float>();
+  float* y = ws_.target.data_ptr<float>();
+  for (std::int64_t b = 0; b < B; ++b) {
+    const double q_next = std::min(q1[b], q2[b]) - alpha_now * double(log_prob[B + b]);
+    y[b] = static_cast<float>(double(reward[b]) + p_.gamma * double(not_done[b]) * q_next);
+  }
 }
 
-namespace {
-torch::Tensor scratch(const torch::Tensor& buffer, std::int64_t rows, std::int64_t cols) {
-  return buffer.narrow(0, 0, rows * cols).view({rows, cols});
+void Sac::critic_job(int c, bool step, const kernels::AdamCoefficients& adam) {
+  // loss = (mse(Q1, y) + mse(Q2, y)) / 2, so d loss / d Q_c = (Q_c - y) / B: each critic's
+  // gradient needs only its own Q, so the two critics are independent jobs.
+  MlpPass& pass = ws_.critic[c];
+  const std::size_t L = critic_view_[c].w.size();
+  const std::int64_t B = ws_.batch;
+  mlp_forward(critic_view_[c], ws_.critic_in, pass);
+  double t0 = clock();
+  {
+    const float *q = f32(pass.out), *y = f32(ws_.target);
+    float* grad_q = f32(pass.grad[L]);
+    double squares = 0, q_sum = 0;
+    for (std::int64_t b = 0; b < B; ++b) {
+      const double d = double(q[b]) - double(y[b]);
+      squares += d * d;
+      q_sum += q[b];
+      grad_q[b] = static_cast<float>(d / double(B));
+    }
+    ws_.critic_sq_err[static_cast<std::size_t>(c)] = squares;
+    if (c == 0) ws_.q1_sum = q_sum;
+  }
+  add_kind(SacProfile::squash, t0);
+  mlp_backward(critic_view_[c], ws_.critic_in, pass, &critic_grad_view_[c], torch::Tensor(), 0);
+  if (step) {
+    // Adam on this critic's stretches of the flat buffer, then (same loop) the Polyak average of
+    // its target and the bfloat16 copies of both. SB3 averages the targets after the actor's
+    // step; the actor's step touches neither critics nor targets, so the result is the same.
+    t0 = clock();
+    float *p = f32(critics_.flat), *m = critic_opt_.m_flat(), *v = critic_opt_.v_flat();
+    const float* g = f32(critic_grads_.flat);
+    float* target = f32(targets_.flat);
+    for (const auto& s : critic_segments_[static_cast<std::size_t>(c)])
+      kernels::adam_step(p + s.offset, m + s.offset, v + s.offset, g + s.offset, nullptr, s.length, adam, s.param16,
+                         target + s.offset, s.target16, static_cast<float>(p_.tau));
+    add_kind(SacProfile::adam, t0);
+  }
+  // For the actor's loss: Q_c(s, a_pi) (the critic just updated, as SB3) and d Q_c / d a_pi for
+  // every row, by back-propagating a unit output gradient; the actor's job weights them.
+  mlp_forward(critic_view_[c], ws_.policy_in, pass);
+  t0 = clock();
+  pass.grad[L].fill_(1.0f);
+  add_kind(SacProfile::squash, t0);
+  mlp_backward(critic_view_[c], ws_.policy_in, pass, nullptr, ws_.dq_da[c], obs_dim_);
 }
-}  // namespace
 
-void Sac::linear_forward(torch::Tensor out, const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b,
-                         const torch::Tensor& w16, const torch::Tensor& b16, torch::Tensor x16) {
-  if (!x16.defined()) {
-    at::addmm_out(out, b, x, w.t());
+void Sac::actor_backward_half(int h, double alpha_now) {
+  // loss = mean(alpha log pi(a|s) - min(Q1, Q2)(s, a)), a = tanh(mean + std noise): through the
+  // min of the critics to a, then through the squashed Gaussian and the actor's layers, for the
+  // rows of this half; its parameter gradients go to actor_grad_[h] (Adam adds the two).
+  MlpPass& pass = ws_.actor_half[h];
+  const std::int64_t B = ws_.batch, A = act_dim_, rows = pass.out.size(0), r0 = h == 0 ? 0 : B / 2;
+  const std::size_t L = actor_view_.w.size();
+  if (rows == 0) {  // batch of one: the first half is empty
+    actor_grad_[static_cast<std::size_t>(h)].zero_();
+    ws_.actor_loss[static_cast<std::size_t>(h)] = 0;
     return;
   }
-  x16.copy_(x);
-  auto out16 = scratch(ws_.scratch_out16, out.size(0), out.size(1));
-  at::addmm_out(out16, b16, x16, w16.t());
-  out.copy_(out16);
+  const double t0 = clock();
+  const float *q1 = f32(ws_.critic[0].out), *q2 = f32(ws_.critic[1].out);
+  const float *dq1 = f32(ws_.dq_da[0]), *dq2 = f32(ws_.dq_da[1]);
+  const float* out = f32(ws_.actor[0].out);
+  const float* noise = f32(ws_.noise);
+  const float* log_prob = f32(ws_.log_prob);
+  float* grad_out = f32(pass.grad[L]);
+  const double inv_b = 1.0 / double(B), grad_log_prob = alpha_now * inv_b;
+  double loss = 0;
+  for (std::int64_t b = r0; b < r0 + rows; ++b) {
+    loss += alpha_now * double(log_prob[b]) - double(std::min(q1[b], q2[b]));
+    // d min / d q: to the smaller one, half each on a tie (as torch::min).
+    const double w1 = q1[b] < q2[b] ? 1.0 : (q1[b] == q2[b] ? 0.5 : 0.0);
+    float* grad_row = grad_out + (b - r0) * 2 * A;
+    for (std::int64_t j = 0; j < A; ++j) {
+      const double grad_a = -inv_b * (w1 * double(dq1[b * A + j]) + (1.0 - w1) * double(dq2[b * A + j]));
+      const double mean = out[b * 2 * A + j], raw_log_std = out[b * 2 * A + A + j];
+      const double log_std = std::clamp(raw_log_std, actor_.log_std_min, actor_.log_std_max);
+      const double std_dev = std::exp(log_std), n = noise[b * A + j];
+      const double u = mean + std_dev * n, a = std::tanh(u);
+      // d log pi / d u = -d/du 2 (log 2 - u - softplus(-2u)) = 2 - 4 sigmoid(-2u).
+      const double grad_u = grad_a * (1.0 - a * a) + grad_log_prob * (2.0 - 4.0 * sigmoid(-2.0 * u));
+      grad_row[j] = static_cast<float>(grad_u);
+      const bool inside = raw_log_std >= actor_.log_std_min && raw_log_std <= actor_.log_std_max;  // clamp's gradient
+      grad_row[A + j] = inside ? static_cast<float>(grad_u * std_dev * n - grad_log_prob) : 0.0f;
+    }
+  }
+  ws_.actor_loss[static_cast<std::size_t>(h)] = loss;
+  add_kind(SacProfile::squash, t0);
+  mlp_backward(actor_view_, ws_.half_rows[h], pass, &actor_grad_view_[h], torch::Tensor(), 0);
 }
 
-void Sac::linear_backward(const torch::Tensor& g, const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& x16,
-                          const torch::Tensor& w16, torch::Tensor gw, torch::Tensor gb, torch::Tensor gx) {
-  if (gb.defined()) at::sum_out(gb, g, {0});
-  if (!x16.defined()) {
-    if (gw.defined()) at::mm_out(gw, g.t(), x);
-    if (gx.defined()) at::mm_out(gx, g, w);
-    return;
+void Sac::actor_adam_half(int h, const kernels::AdamCoefficients& adam) {
+  const double t0 = clock();
+  float *p = f32(actor_flat_), *m = actor_opt_.m_flat(), *v = actor_opt_.v_flat();
+  const float *g0 = f32(actor_grad_[0]), *g1 = f32(actor_grad_[1]);
+  for (const auto& s : actor_segments_) {
+    const std::int64_t first = h == 0 ? 0 : s.length / 2, n = h == 0 ? s.length / 2 : s.length - s.length / 2;
+    const std::int64_t o = s.offset + first;
+    kernels::adam_step(p + o, m + o, v + o, g0 + o, g1 + o, n, adam, s.param16 ? s.param16 + first : nullptr, nullptr,
+                       nullptr, 0.0f);
   }
-  auto g16 = scratch(ws_.scratch_grad16, g.size(0), g.size(1));
-  g16.copy_(g);
-  if (gw.defined()) {
-    auto gw16 = scratch(ws_.scratch_weight16, gw.size(0), gw.size(1));
-    at::mm_out(gw16, g16.t(), x16);
-    gw.copy_(gw16);
+  add_kind(SacProfile::adam, t0);
+}
+
+void Sac::update_phases(bool step, double alpha_now, double* alpha_loss, double* critic_loss, double* q_mean,
+                        double* actor_loss) {
+  if (profile_) {
+    kind_ms_ = {};
+    caller_ = std::this_thread::get_id();
   }
-  if (gx.defined()) {
-    auto gx16 = scratch(ws_.scratch_input16, gx.size(0), gx.size(1));
-    at::mm_out(gx16, g16, w16);
-    gx.copy_(gx16);
+  double t = clock();
+  draw_batch();
+  add_phase(SacProfile::draw, t);
+
+  t = clock();
+  run_pair([this](int k) { actor_forward_rows(k); });
+  add_phase(SacProfile::actor_forward, t);
+
+  // Temperature (SB3 order: before the critics, with the current policy's log-probabilities);
+  // the losses below use alpha from before this step.
+  t = clock();
+  const double loss_alpha = alpha_gradient(p_.target_entropy_per_action * double(act_dim_));
+  *alpha_loss = p_.auto_alpha ? loss_alpha : 0.0;
+  if (step && p_.auto_alpha) {
+    const auto c = alpha_opt_.begin_flat_step();
+    kernels::adam_step(log_alpha_.data_ptr<float>(), alpha_opt_.m_flat(), alpha_opt_.v_flat(), f32(ws_.alpha_grad),
+                       nullptr, 1, c, nullptr, nullptr, nullptr, 0.0f);
+  }
+  add_phase(SacProfile::alpha, t);
+
+  t = clock();
+  run_pair([this](int c) { mlp_forward(target_view_[c], ws_.target_in, ws_.critic[c]); });
+  critic_target(alpha_now);
+  add_phase(SacProfile::target_forward, t);
+
+  t = clock();
+  const kernels::AdamCoefficients critic_step = step ? critic_opt_.begin_flat_step() : kernels::AdamCoefficients{};
+  run_pair([&](int c) { critic_job(c, step, critic_step); });
+  *critic_loss = 0.5 * (ws_.critic_sq_err[0] + ws_.critic_sq_err[1]) / double(ws_.batch);
+  *q_mean = ws_.q1_sum / double(ws_.batch);
+  add_phase(SacProfile::critics, t);
+
+  t = clock();
+  run_pair([&](int h) { actor_backward_half(h, alpha_now); });
+  *actor_loss = (ws_.actor_loss[0] + ws_.actor_loss[1]) / double(ws_.batch);
+  add_phase(SacProfile::actor_backward, t);
+
+  if (step) {
+    t = clock();
+    const auto actor_step = actor_opt_.begin_flat_step();
+    run_pair([&](int h) { actor_adam_half(h, actor_step); });
+    add_phase(SacProfile::actor_adam, t);
+  }
+  if (profile_) {
+    for (const auto& per_thread : kind_ms_)
+      for (std::size_t k = 0; k < per_thread.size(); ++k) profile_->kind_ms[k] += per_thread[k];
+    ++profile_->updates;
   }
 }
 
 void Sac::refresh_bf16() {
   if (!p_.bf16_hidden) return;
-  const auto& weight = actor_.net.weights(), &bias = actor_.net.biases();
-  for (std::size_t l = 0, k = 0; l < weight.size(); ++l)
-    if (is_bf16_layer(l, weight.size())) {
-      actor_weight16_[k].copy_(weight[l]);
-      actor_bias16_[k].copy_(bias[l]);
-      ++k;
-    }
+  for (std::size_t l = 0; l < actor_view_.w.size(); ++l)
+    if (actor_view_.w16[l].defined())
+      kernels::to_bf16(f32(actor_view_.w[l]), bf16_data(actor_view_.w16[l]), actor_view_.w[l].numel());
   for (TwinParams* t : {&critics_, &targets_})
     for (std::size_t l = 0; l < t->weight.size(); ++l)
-      if (t->weight16[l].defined()) {
-        t->weight16[l].copy_(t->weight[l]);
-        t->bias16[l].copy_(t->bias[l]);
-      }
+      if (t->weight16[l].defined()) kernels::to_bf16(f32(t->weight[l]), bf16_data(t->weight16[l]), t->weight[l].numel());
 }
 
 bool Sac::bf16_copies_current() const {
   auto same = [](const torch::Tensor& copy, const torch::Tensor& source) {
     return copy.defined() && torch::equal(copy, source.to(torch::kBFloat16));
   };
-  const auto& weight = actor_.net.weights(), &bias = actor_.net.biases();
-  for (std::size_t l = 0, k = 0; l < weight.size(); ++l)
-    if (is_bf16_layer(l, weight.size())) {
-      if (!same(actor_weight16_[k], weight[l]) || !same(actor_bias16_[k], bias[l])) return false;
-      ++k;
-    }
+  for (std::size_t l = 0; l < actor_view_.w.size(); ++l)
+    if (is_bf16_layer(l, actor_view_.w.size()) && !same(actor_view_.w16[l], actor_view_.w[l])) return false;
   for (const TwinParams* t : {&critics_, &targets_})
     for (std::size_t l = 0; l < t->weight.size(); ++l)
-      if (is_bf16_layer(l, t->weight.size()) &&
-          (!same(t->weight16[l], t->weight[l]) || !same(t->bias16[l], t->bias[l])))
-        return false;
+      if (is_bf16_layer(l, t->weight.size()) && !same(t->weight16[l], t->weight[l])) return false;
   return true;
-}
-
-void Sac::twin_forward(const TwinParams& net, const torch::Tensor& input) {
-  const std::size_t L = net.weight.size();
-  for (std::int64_t c = 0; c < 2; ++c) {
-    torch::Tensor h = input;
-    for (std::size_t l = 0; l < L; ++l) {
-      torch::Tensor out = l + 1 < L ? ws_.critic_hidden[l][c] : ws_.q[c];
-      const bool half = is_bf16_layer(l, L);
-      linear_forward(out, h, net.weight[l][c], net.bias[l][c], half ? net.weight16[l][c] : torch::Tensor(),
-                     half ? net.bias16[l][c] : torch::Tensor(), half ? ws_.critic_in16[l][c] : torch::Tensor());
-      if (l + 1 < L) out.relu_();
-      h = out;
-    }
-  }
-}
-
-// Backward through both (non-target) critics from ws_.grad_q, after twin_forward(critics_, input):
-// weight gradients into `grads` (when given), the input gradient summed over the critics into
-// `grad_input` (when given).
-void Sac::twin_backward(const torch::Tensor& input, TwinParams* grads, torch::Tensor* grad_input) {
-  const std::size_t L = critics_.weight.size();
-  for (std::int64_t c = 0; c < 2; ++c) {
-    torch::Tensor g = ws_.grad_q[c];
-    for (std::size_t l = L; l-- > 0;) {
-      const torch::Tensor x = l == 0 ? input : ws_.critic_hidden[l - 1][c];
-      const torch::Tensor w = critics_.weight[l][c];
-      const bool half = is_bf16_layer(l, L);
-      torch::Tensor gh;
-      if (l > 0) gh = ws_.critic_grad_hidden[l - 1][c];
-      linear_backward(g, x, w, half ? ws_.critic_in16[l][c] : torch::Tensor(), half ? critics_.weight16[l][c] : torch::Tensor(),
-                      grads ? grads->weight[l][c] : torch::Tensor(), grads ? grads->bias[l][c] : torch::Tensor(), gh);
-      if (l > 0) {
-        at::threshold_backward_out(gh, gh, ws_.critic_hidden[l - 1][c], 0);  // ReLU
-        g = gh;
-      } else if (grad_input) {
-        if (c == 0)
-          at::mm_out(*grad_input, g, w);
-        else
-          grad_input->addmm_(g, w);
-      }
-    }
-  }
-}
-
-void Sac::critic_target(double alpha_now) {
-  // y = r + gamma (1 - terminated) (min(Q1', Q2')(s', a') - alpha log pi(a'|s')).
-  twin_forward(targets_, ws_.target_in);
-  const std::int64_t B = ws_.batch;
-  const float* q = ws_.q.data_ptr<float>();
-  const float *reward = ws_.reward.data_ptr<float>(), *not_done = ws_.not_done.data_ptr<float>();
-  const float* log_prob = ws_.log_prob.data_ptr<float>();
-  float* y = ws_.target.data_ptr<float>();
-  for (std::int64_t b = 0; b < B; ++b) {
-    const double q_next = std::min(q[b], q[B + b]) - alpha_now * double(log_prob[B + b]);
-    y[b] = static_cast<float>(double(reward[b]) + p_.gamma * double(not_done[b]) * q_next);
-  }
-}
-
-std::pair<double, double> Sac::critic_gradient() {
-  // loss = (mse(Q1, y) + mse(Q2, y)) / 2, so d loss / d Q_c = (Q_c - y) / B.
-  twin_forward(critics_, ws_.critic_in);
-  const std::int64_t B = ws_.batch;
-  const float *q = ws_.q.data_ptr<float>(), *y = ws_.target.data_ptr<float>();
-  float* grad_q = ws_.grad_q.data_ptr<float>();
-  double loss = 0, q1_sum = 0;
-  for (std::int64_t c = 0; c < 2; ++c)
-    for (std::int64_t b = 0; b < B; ++b) {
-      const double d = double(q[c * B + b]) - double(y[b]);
-      loss += d * d;
-      grad_q[c * B + b] = static_cast<float>(d / double(B));
-      if (c == 0) q1_sum += q[b];
-    }
-  twin_backward(ws_.critic_in, &critic_grads_, nullptr);
-  return {0.5 * loss / double(B), q1_sum / double(B)};
-}
-
-double Sac::actor_gradient(double alpha_now) {
-  // loss = mean(alpha log pi(a|s) - min(Q1, Q2)(s, a)), a = tanh(mean + std noise): through the
-  // critics (weights fixed) to a, then through the squashed Gaussian and the actor's layers.
-  twin_forward(critics_, ws_.policy_in);
-  const std::int64_t B = ws_.batch, A = act_dim_, O = obs_dim_, W = obs_dim_ + act_dim_;
-  const float* q = ws_.q.data_ptr<float>();
-  const float* log_prob = ws_.log_prob.data_ptr<float>();
-  float* grad_q = ws_.grad_q.data_ptr<float>();
-  const double inv_b = 1.0 / double(B);
-  double loss = 0;
-  for (std::int64_t b = 0; b < B; ++b) {
-    const float q1 = q[b], q2 = q[B + b];
-    loss += alpha_now * double(log_prob[b]) - double(std::min(q1, q2));
-    // d min / d q: to the smaller one, half each on a tie (as torch::min).
-    const double w1 = q1 < q2 ? 1.0 : (q1 == q2 ? 0.5 : 0.0);
-    grad_q[b] = static_cast<float>(-inv_b * w1);
-    grad_q[B + b] = static_cast<float>(-inv_b * (1.0 - w1));
-  }
-  twin_backward(ws_.policy_in, nullptr, &ws_.grad_critic_in);
-
-  const float* out = ws_.actor_out.data_ptr<float>();
-  const float* noise = ws_.noise.data_ptr<float>();
-  const float* grad_in = ws_.grad_critic_in.data_ptr<float>();
-  float* grad_out = ws_.grad_actor_out.data_ptr<float>();
-  const double grad_log_prob = alpha_now * inv_b;
-  for (std::int64_t b = 0; b < B; ++b)
-    for (std::int64_t j = 0; j < A; ++j) {
-      const double mean = out[b * 2 * A + j], raw_log_std = out[b * 2 * A + A + j];
-      const double log_std = std::clamp(raw_log_std, actor_.log_std_min, actor_.log_std_max);
-      const double std_dev = std::exp(log_std), n = noise[b * A + j];
-      const double u = mean + std_dev * n, a = std::tanh(u);
-      // d log pi / d u = -d/du 2 (log 2 - u - softplus(-2u)) = 2 - 4 sigmoid(-2u).
-      const double grad_u = double(grad_in[b * W + O + j]) * (1.0 - a * a) + grad_log_prob * (2.0 - 4.0 * sigmoid(-2.0 * u));
-      grad_out[b * 2 * A + j] = static_cast<float>(grad_u);
-      const bool inside = raw_log_std >= actor_.log_std_min && raw_log_std <= actor_.log_std_max;  // clamp's gradient
-      grad_out[b * 2 * A + A + j] = inside ? static_cast<float>(grad_u * std_dev * n - grad_log_prob) : 0.0f;
-    }
-
-  // Through the actor's layers, rows 0..B-1 (s) of the forward pass.
-  const auto& weight = actor_.net.weights();
-  torch::Tensor g = ws_.grad_actor_out;
-  const std::size_t L = weight.size();
-  for (std::size_t l = L; l-- > 0;) {
-    const torch::Tensor x = l == 0 ? ws_.actor_in.narrow(0, 0, B) : ws_.actor_hidden[l - 1].narrow(0, 0, B);
-    const bool half = is_bf16_layer(l, L);
-    torch::Tensor gh;
-    if (l > 0) gh = ws_.actor_grad_hidden[l - 1];
-    linear_backward(g, x, weight[l], half ? ws_.actor_in16[l].narrow(0, 0, B) : torch::Tensor(),
-                    half ? actor_weight16_[l - 1] : torch::Tensor(), actor_grad_weight_[l], actor_grad_bias_[l], gh);
-    if (l > 0) {
-      at::threshold_backward_out(gh, gh, ws_.actor_hidden[l - 1].narrow(0, 0, B), 0);  // ReLU
-      g = gh;
-    }
-  }
-  return loss * inv_b;
 }
 
 std::map<std::string, double> Sac::update() {
   require_setup("update()");
   torch::NoGradGuard no_grad;
-  draw_batch();
-  actor_forward();
-  // Temperature (SB3 order: before the critics, with the current policy's log-probabilities);
-  // the losses below use alpha from before this step.
   const double alpha_now = alpha();
-  double alpha_loss = 0;
-  if (p_.auto_alpha) {
-    alpha_loss = alpha_gradient(p_.target_entropy_per_action * double(act_dim_));
-    alpha_opt_.step({ws_.alpha_grad});
-  }
-  critic_target(alpha_now);
-  const auto [critic_loss, q_mean] = critic_gradient();
-  critic_opt_.step_flat(critic_grads_.flat);
-  refresh_bf16();  // the actor's loss sees the updated critics
-  // Actor against the critics just updated (critic weights not differentiated).
-  const double actor_loss = actor_gradient(alpha_now);
-  actor_opt_.step_flat(actor_grad_);
-  targets_.flat.mul_(1.0 - p_.tau).add_(critics_.flat, p_.tau);  // Polyak, both targets at once
-  refresh_bf16();
+  double alpha_loss = 0, critic_loss = 0, q_mean = 0, actor_loss = 0;
+  update_phases(true, alpha_now, &alpha_loss, &critic_loss, &q_mean, &actor_loss);
   ++updates_;
   double entropy = 0;
   const float* log_prob = ws_.log_prob.data_ptr<float>();
@@ -692,21 +829,17 @@ std::array<SacGradients, 2> Sac::gradients_manual_and_autograd() {
   const double alpha_now = alpha();
   {
     torch::NoGradGuard no_grad;
-    draw_batch();
-    actor_forward();
-    alpha_gradient(target_entropy);
+    double unused[4];
+    update_phases(false, alpha_now, &unused[0], &unused[1], &unused[2], &unused[3]);
     out[0].alpha.push_back(ws_.alpha_grad.clone());
-    critic_target(alpha_now);
-    critic_gradient();
     for (std::int64_t c = 0; c < 2; ++c)
       for (std::size_t l = 0; l < critic_grads_.weight.size(); ++l) {
         out[0].critic.push_back(critic_grads_.weight[l][c].clone());
         out[0].critic.push_back(critic_grads_.bias[l][c].clone());
       }
-    actor_gradient(alpha_now);
-    for (std::size_t l = 0; l < actor_grad_weight_.size(); ++l) {
-      out[0].actor.push_back(actor_grad_weight_[l].clone());
-      out[0].actor.push_back(actor_grad_bias_[l].clone());
+    for (std::size_t l = 0; l < actor_view_.w.size(); ++l) {
+      out[0].actor.push_back(actor_grad_view_[0].w[l] + actor_grad_view_[1].w[l]);
+      out[0].actor.push_back(actor_grad_view_[0].b[l] + actor_grad_view_[1].b[l]);
     }
   }
   // The reference: the SB3 formulation on fresh leaf copies of the parameters, by autograd.

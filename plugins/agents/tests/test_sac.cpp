@@ -308,3 +308,36 @@ TEST(Sac, Bf16HiddenLayersGiveTheFloat32GradientsToBf16Rounding) {
   expect_close(g[0].critic, g[1].critic, 0.1, "critic", true);
   expect_close(g[0].actor, g[1].actor, 0.1, "actor", true);
 }
+
+namespace {
+
+// Every learned tensor after `steps` environment steps (updates from step warmup_steps on).
+NpzArchive state_after_training(int threads, bool bf16_hidden, std::int64_t batch, int steps) {
+  SacParams p = small_params();
+  p.batch_size = batch;
+  p.threads = threads;
+  p.bf16_hidden = bf16_hidden;
+  rheo::Context ctx;
+  Sac sac(p, ctx);
+  sac.setup(box_spec(5, 3));
+  sac.reset(9);
+  Feed feed{Rng(4), 5, 3};
+  for (int t = 0; t < steps; ++t) sac.observe(feed.next(sac));
+  return sac.state_arrays();
+}
+
+}  // namespace
+
+TEST(Sac, TwoThreadsGiveTheOneThreadNumbersExactly) {
+  // The update is split into pairs of jobs whose arithmetic does not depend on which thread runs
+  // them (every GEMM single-threaded, the actor's batch halves fixed by the batch size), so
+  // threads = 2 must reproduce threads = 1 byte for byte; an odd batch (16 + 17 rows) and a batch
+  // of one (an empty first half) included. A race between the two threads would break it.
+  for (std::int64_t batch : {33, 1}) {
+    const auto one = state_after_training(1, false, batch, 80), two = state_after_training(2, false, batch, 80);
+    EXPECT_TRUE(same_arrays(one, two)) << "batch " << batch;
+  }
+  if (bf16_gemm_supported()) {
+    EXPECT_TRUE(same_arrays(state_after_training(1, true, 33, 80), state_after_training(2, true, 33, 80))) << "bf16_hidden";
+  }
+}

@@ -186,6 +186,29 @@ int main(int argc, char** argv) {
   std::printf("  per CPU second: update %.1f GFLOP/s, 1-thread sgemm %.1f GFLOP/s: fraction %.2f\n", cpu_rate,
               sgemm_cpu_limit, cpu_rate / sgemm_cpu_limit);
 
+  // Where the time goes: the same updates again with the phase / kind profile attached.
+  {
+    SacProfile prof;
+    sac.set_profile(&prof);
+    const auto helper0 = sac.helper_jobs();
+    const auto tp = time_per_call(updates, [&] { sac.update(); });
+    sac.set_profile(nullptr);
+    const double per = double(prof.updates);
+    double phases = 0, kinds = 0;
+    std::printf("profile (%lld updates, %.3f ms wall per update while profiled):\n", static_cast<long long>(prof.updates), tp.wall_ms);
+    for (int i = 0; i < SacProfile::phases; ++i) {
+      phases += prof.phase_ms[i];
+      std::printf("  phase %-58s %7.3f ms wall\n", SacProfile::phase_names[i], prof.phase_ms[i] / per);
+    }
+    std::printf("  phases together %.3f ms wall\n", phases / per);
+    for (int i = 0; i < SacProfile::kinds; ++i) {
+      kinds += prof.kind_ms[i];
+      std::printf("  work  %-58s %7.3f ms (all threads)\n", SacProfile::kind_names[i], prof.kind_ms[i] / per);
+    }
+    std::printf("  work together %.3f ms (all threads); the helper thread ran %.1f of the 10 jobs per update\n", kinds / per,
+                double(sac.helper_jobs() - helper0) / per);
+  }
+
   // 4. The REFERENCES.md §7 anchor, one BLAS thread as there.
   set_blas_threads(1);
   Mlp mlp({19, 256, 256, 1}, rng);

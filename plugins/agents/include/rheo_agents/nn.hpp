@@ -4,6 +4,7 @@
 // Adam with inspectable state (the same update as torch.optim.Adam).
 #pragma once
 
+#include "rheo_agents/kernels.hpp"
 #include "rheo_agents/npz.hpp"
 
 #include <torch/torch.h>
@@ -82,6 +83,12 @@ class Adam {
   void step(const std::vector<torch::Tensor>& grads);
   // Flat mode only: `grad` laid out like the flat parameter buffer.
   void step_flat(const torch::Tensor& grad);
+  // Flat mode only, for a fused loop of the caller's own (kernels::adam_step) in place of
+  // step_flat(): advances the step count and returns this step's coefficients; the moments are
+  // m_flat() / v_flat(), laid out like the flat parameter buffer.
+  kernels::AdamCoefficients begin_flat_step();
+  float* m_flat() { return m_flat_.data_ptr<float>(); }
+  float* v_flat() { return v_flat_.data_ptr<float>(); }
   std::int64_t steps() const { return step_; }
   double lr() const { return lr_; }
 

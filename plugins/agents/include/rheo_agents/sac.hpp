@@ -2,6 +2,7 @@
 // Stable-Baselines3 update order: temperature, then critics, then actor, then Polyak targets.
 #pragma once
 
+#include "rheo_agents/job_pair.hpp"
 #include "rheo_agents/nn.hpp"
 #include "rheo_agents/replay_buffer.hpp"
 
@@ -13,7 +14,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace rheo::agents {
@@ -70,37 +73,79 @@ struct SacGradients {
   std::vector<torch::Tensor> alpha, critic, actor;
 };
 
+// Views of one MLP's parameters (or gradients), layer by layer, into a flat buffer; w16: the
+// bfloat16 copies of the hidden-to-hidden weights with bf16_hidden (undefined elsewhere).
+struct MlpView {
+  std::vector<torch::Tensor> w, b, w16;
+  std::vector<torch::Tensor> wt, w16t;  // the transposed views the forward GEMMs take (made once)
+};
+
+// The buffers of one pass of `rows` rows through an MLP of L layers, forward and backward.
+// Boundary k is the input of layer k (k = 0: the network input, given per call), k = L the output.
+struct MlpPass {
+  std::vector<torch::Tensor> act;     // k = 1..L-1: [rows, size k] after ReLU (act[0] unused)
+  std::vector<torch::Tensor> act16;   // bfloat16 copy of act[k] where layer k is a bfloat16 layer
+  std::vector<torch::Tensor> z16;     // bfloat16 layer k: its GEMM output [rows, size k+1]
+  torch::Tensor out;                  // [rows, size L]
+  std::vector<torch::Tensor> grad;    // k = 1..L: d loss / d pre-activation at boundary k (grad[L]: d loss / d out)
+  std::vector<torch::Tensor> grad16;  // bfloat16 copy of grad[k + 1] where layer k is bfloat16 (index k + 1)
+  std::vector<torch::Tensor> gx16;    // bfloat16 layer k: g W [rows, size k]
+  std::vector<torch::Tensor> gw16;    // bfloat16 layer k: g^T x [size k+1, size k]
+  std::vector<double> colsum;         // bias-gradient sums (widest layer)
+};
+
 // What one update needs, allocated once per batch size: update() creates no tensors of its own.
-// Rows 0..B-1 of the actor's batch are s (the minibatch), rows B..2B-1 are s' (its successors):
-// the actor is unchanged until the end of the update, so both go through it in one pass.
+// Rows 0..B-1 of actor_in are s (the minibatch), rows B..2B-1 its successors s'.
 struct SacWorkspace {
   std::int64_t batch = 0;
   torch::Tensor actor_in;                   // [2B, O]
-  std::vector<torch::Tensor> actor_hidden;  // [2B, h_l] after ReLU
-  torch::Tensor actor_out;                  // [2B, 2A]: mean, raw log-std
   torch::Tensor noise;                      // [2B, A]: for s, then for s'
-  torch::Tensor action, log_prob;           // [2B, A] tanh-squashed samples, [2B]
+  torch::Tensor log_prob;                   // [2B]
   torch::Tensor critic_in, target_in, policy_in;  // [B, O+A]: (s, a), (s', a'), (s, a_pi)
   torch::Tensor reward, not_done, target;   // [B]
-  std::vector<torch::Tensor> critic_hidden; // [2, B, h_l] after ReLU (both critics)
-  torch::Tensor q, grad_q;                  // [2, B, 1]
-  std::vector<torch::Tensor> critic_grad_hidden;  // [2, B, h_l]
-  torch::Tensor grad_critic_in;             // [B, O+A]: summed over the two critics
-  torch::Tensor grad_actor_out;             // [B, 2A]
-  std::vector<torch::Tensor> actor_grad_hidden;  // [B, h_l]
+  std::array<MlpPass, 2> actor;             // the actor on s (kept for its backward pass) and on s'
+  std::array<MlpPass, 2> actor_half;        // row halves of actor[0] for the backward pass (views, own scratch)
+  std::array<MlpPass, 2> critic;            // critic c (and target c, before it)
+  std::array<torch::Tensor, 2> actor_rows;  // rows of actor_in: s, s'
+  std::array<torch::Tensor, 2> half_rows;   // the row halves of s (the actor's backward pass)
+  std::array<torch::Tensor, 2> dq_da;       // [B, A]: d Q_c(s, a_pi) / d a_pi, row by row
+  // Per-job partial sums: squared critic errors, sum of Q_1(s, a) (job 0), actor loss (by half).
+  std::array<double, 2> critic_sq_err{}, actor_loss{};
+  double q1_sum = 0;
   torch::Tensor alpha_grad;                 // [1]
-  // bf16_hidden only: bfloat16 inputs of the hidden-to-hidden layers kept for the backward pass
-  // (actor [2B, in], critics [2, B, in], by layer; undefined for float32 layers) and scratch.
-  std::vector<torch::Tensor> actor_in16, critic_in16;
-  torch::Tensor scratch_out16, scratch_grad16, scratch_weight16, scratch_input16;
 };
 
 // Two critics of the same shape stored layer by layer as stacked tensors ([2, out, in] weights,
-// [2, out] biases) in one flat buffer, so that Adam and the Polyak average are single operations.
+// [2, out] biases) in one flat buffer, so that Adam and the Polyak average are single loops.
 struct TwinParams {
   torch::Tensor flat;
   std::vector<torch::Tensor> weight, bias;  // per layer, stacked over the two critics
-  std::vector<torch::Tensor> weight16, bias16;  // bf16_hidden: bfloat16 copies (hidden layers only)
+  std::vector<torch::Tensor> weight16;      // bf16_hidden: bfloat16 copies (hidden-to-hidden layers only)
+};
+
+// A stretch of a flat parameter buffer for the fused Adam loop, with where its bfloat16 copies
+// (and those of the Polyak targets at the same offsets) go, when it has them.
+struct AdamSegment {
+  std::int64_t offset = 0, length = 0;
+  kernels::bf16_t *param16 = nullptr, *target16 = nullptr;
+};
+
+// Time per phase of update() (wall) and per kind of work (summed over the threads), in ms summed
+// over the profiled updates: what rheo_agents_bench reports. Filled only while attached.
+struct SacProfile {
+  enum Phase { draw, actor_forward, alpha, target_forward, critics, actor_backward, actor_adam, phases };
+  enum Kind { gemm_f32, gemm_bf16, epilogue, grad_convert, adam, squash, sample, kinds };
+  static constexpr const char* phase_names[phases] = {"draw batch + noise", "actor forward (s, s') + sample",
+                                                      "temperature",          "target critics forward",
+                                                      "critics: loss, backward, Adam+Polyak, Q(s,a_pi) and dQ/da",
+                                                      "actor backward",       "actor Adam"};
+  static constexpr const char* kind_names[kinds] = {
+      "float32 GEMM (OpenBLAS)", "bfloat16 GEMM (oneDNN)", "bias+ReLU / mask+bias-sum / bf16 activations",
+      "bf16 weight gradients -> float32", "Adam + Polyak + bf16 weights", "squashed Gaussian, losses",
+      "minibatch gather + RNG"};
+  double phase_ms[phases] = {};
+  double kind_ms[kinds] = {};
+  std::int64_t updates = 0;
 };
 
 class Sac : public Agent {
@@ -127,6 +172,11 @@ class Sac : public Agent {
   std::array<SacGradients, 2> gradients_manual_and_autograd();
   // For tests, bf16_hidden: every bfloat16 weight copy equals its float32 weight rounded.
   bool bf16_copies_current() const;
+  // For the benchmark: accumulate phase and kind times of the following updates into `profile`
+  // (nullptr: stop). Costs two clock reads per GEMM or loop.
+  void set_profile(SacProfile* profile) { profile_ = profile; }
+  // Jobs of the update's pairs run by the helper thread so far (0 with threads = 1).
+  std::int64_t helper_jobs() const { return pair_ ? pair_->helper_jobs() : 0; }
 
   const ReplayBuffer& replay() const { return replay_; }
   std::int64_t total_steps() const { return total_steps_; }
@@ -138,24 +188,37 @@ class Sac : public Agent {
 
  private:
   void build();
-  void draw_batch();                       // minibatch and noise into ws_
-  void actor_forward();                    // actions and log-probabilities of s and s'
+  void build_workspace(const std::vector<std::int64_t>& actor_sizes, const std::vector<std::int64_t>& critic_sizes);
+  // One update's gradients, and with `step` its optimiser steps (the critics' inside their jobs,
+  // so the actor's loss sees the updated critics, as in SB3); without, all three gradients at the
+  // current parameters (for gradients_manual_and_autograd).
+  void update_phases(bool step, double alpha_now, double* alpha_loss, double* critic_loss, double* q_mean,
+                     double* actor_loss);
+  void draw_batch();                        // minibatch and noise into ws_
+  void actor_forward_rows(int half);        // actor on s (0) or s' (1), sample and log-probability
   double alpha_gradient(double target_entropy);  // into ws_.alpha_grad; returns the loss
-  void critic_target(double alpha_now);    // ws_.target
-  std::pair<double, double> critic_gradient();  // into critic_grads_; returns the loss and mean Q1
-  double actor_gradient(double alpha_now); // into actor_grad_; returns the loss
-  void twin_forward(const TwinParams& net, const torch::Tensor& input);
+  void critic_target(double alpha_now);     // ws_.target from ws_.critic[c].out (the targets)
+  void critic_job(int c, bool step, const kernels::AdamCoefficients& adam);  // loss, backward, step, dQ/da
+  void actor_backward_half(int half, double alpha_now);  // d loss / d actor parameters of its rows
+  void actor_adam_half(int half, const kernels::AdamCoefficients& adam);
   bool is_bf16_layer(std::size_t layer, std::size_t layers) const;
-  // out = x w^T + b; in a bfloat16 layer (x16 defined) through x16 (which keeps x for backward).
-  void linear_forward(torch::Tensor out, const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b,
-                      const torch::Tensor& w16, const torch::Tensor& b16, torch::Tensor x16);
-  // Gradients of a linear layer from the output gradient g: weights (gw), bias (gb), input (gx),
-  // each when defined.
-  void linear_backward(const torch::Tensor& g, const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& x16,
-                       const torch::Tensor& w16, torch::Tensor gw, torch::Tensor gb, torch::Tensor gx);
-  void refresh_bf16();  // bfloat16 copies of the hidden-layer weights after a step
-  void twin_backward(const torch::Tensor& input, TwinParams* grads, torch::Tensor* grad_input);
+  // Forward through `net` from `input` [rows, size 0] into pass.out (hidden layers kept in pass).
+  void mlp_forward(const MlpView& net, const torch::Tensor& input, MlpPass& pass);
+  // Backward from pass.grad[L]: parameter gradients into `grads` (when not null) and, when
+  // `input_grad` is defined, d loss / d input columns [col0, col0 + its width) into it.
+  void mlp_backward(const MlpView& net, const torch::Tensor& input, MlpPass& pass, MlpView* grads,
+                    torch::Tensor input_grad, std::int64_t col0);
+  // Runs job(0) and job(1), on two threads when threads > 1 (JobPair: a descheduled helper's
+  // share is taken by this thread); the arithmetic of a job does not depend on which thread runs it.
+  template <class Job>
+  void run_pair(Job&& job);
+  void refresh_bf16();  // every bfloat16 weight copy from its float32 weights (build, load)
   void require_setup(const char* what) const;
+  // Profiling (bench): clock() is 0 unless profiling; add_* add the time since `since_ms` to a
+  // kind of work (of the calling thread) or to a phase.
+  double clock() const;
+  void add_kind(int work, double since_ms);
+  void add_phase(int phase, double since_ms);
 
   SacParams p_;
   Context context_;
@@ -166,15 +229,23 @@ class Sac : public Agent {
   Rng rng_;
   SquashedGaussianActor actor_;
   Mlp critic1_, critic2_, target1_, target2_;  // views into critics_ / targets_
-  torch::Tensor actor_flat_, actor_grad_;        // the actor's parameters (actor_.net views) and gradient
-  std::vector<torch::Tensor> actor_grad_weight_, actor_grad_bias_;
-  std::vector<torch::Tensor> actor_weight16_, actor_bias16_;  // bf16_hidden: hidden layers' copies
+  torch::Tensor actor_flat_;                     // the actor's parameters (actor_.net views)
+  std::array<torch::Tensor, 2> actor_grad_;      // its gradient from rows 0..B/2-1 and from the rest (summed in Adam)
+  std::vector<torch::Tensor> actor_weight16_;    // bf16_hidden: hidden-to-hidden layers' copies
   TwinParams critics_, targets_, critic_grads_;
+  MlpView actor_view_;
+  std::array<MlpView, 2> actor_grad_view_, critic_view_, target_view_, critic_grad_view_;
+  std::vector<AdamSegment> actor_segments_;
+  std::array<std::vector<AdamSegment>, 2> critic_segments_;  // critic c's stretches of critics_.flat
   SacWorkspace ws_;
   torch::Tensor log_alpha_;
   Adam actor_opt_, critic_opt_, alpha_opt_;
   ReplayBuffer replay_;
   std::int64_t total_steps_ = 0, updates_ = 0, episode_step_ = 0;
+  std::unique_ptr<JobPair> pair_;  // the helper thread of the update's job pairs (threads > 1)
+  SacProfile* profile_ = nullptr;
+  std::array<std::array<double, SacProfile::kinds>, 2> kind_ms_{};  // caller, helper: while profiling
+  std::thread::id caller_;
 };
 
 }  // namespace rheo::agents
