@@ -137,8 +137,7 @@ struct AngleCache {
   std::vector<double> angle, c, s;
 };
 thread_local AngleCache angle_cache;
-void cached_sincos(const void* owner, int i, int n, double angle, double& c, double& s) {
-  AngleCache& a = angle_cache;
+void cached_sincos(AngleCache& a, const void* owner, int i, int n, double angle, double& c, double& s) {
   if (a.owner != owner || a.angle.size() != std::size_t(n)) {
     a.owner = owner;
     a.angle.assign(std::size_t(n), std::numeric_limits<double>::quiet_NaN());  // NaN never equals
@@ -182,7 +181,7 @@ Transform Model::parent_transform(int i, const VecX& q) const {
     } else {
       const int axis = int(t) - int(JointType::Rx), a = axis == 2 ? 0 : axis + 1, b = axis == 0 ? 2 : axis - 1;
       double c, s;
-      cached_sincos(this, i, num_bodies(), q[iq], c, s);
+      cached_sincos(angle_cache, this, i, num_bodies(), q[iq], c, s);
       X.E(a, a) = c;  // rotation_about(axis, q)^T
       X.E(a, b) = s;
       X.E(b, a) = -s;
@@ -415,15 +414,15 @@ VecX Model::bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f
 // product maps into itself, and the joint-space equations only see the 3x3 block of each spatial
 // inertia on those coordinates (the out-of-plane moments are taken by the joints). ABA, CRBA and
 // RNEA then run on 3-vectors and 3x3 inertias: the same equations, ~8x fewer operations.
+// Planar motion transform: omega' = omega, v' = E v + omega d.
+struct PlanarTransform {
+  Eigen::Matrix2d E;
+  Eigen::Vector2d d;
+};
+
 namespace {
 using Vec2 = Eigen::Vector2d;
 using Mat2 = Eigen::Matrix2d;
-
-// Planar motion transform: omega' = omega, v' = E v + omega d.
-struct PlanarTransform {
-  Mat2 E;
-  Vec2 d;
-};
 PlanarTransform planar_of(const Transform& X) {
   PlanarTransform P;
   P.E = X.E.topLeftCorner<2, 2>();
@@ -487,12 +486,31 @@ bool Model::planar() const {
   return true;
 }
 
+PlanarTransform Model::planar_parent(int i, const VecX& q, void* cache) const {
+  const BodySpec& b = bodies_[std::size_t(i)];
+  if (b.tree.E != Mat3::Identity()) return planar_of(parent_transform(i, q));
+  PlanarTransform P;
+  double rx = b.tree.r.x(), ry = b.tree.r.y();
+  const double qi = q[iq_[std::size_t(i)]];
+  if (b.joint == JointType::Rz) {
+    double c, s;
+    cached_sincos(*static_cast<AngleCache*>(cache), this, i, num_bodies(), qi, c, s);
+    P.E << c, s, -s, c;  // rotation_about(z, q)^T, top-left block
+  } else {
+    P.E.setIdentity();
+    (b.joint == JointType::Px ? rx : ry) += qi;
+  }
+  P.d = P.E * Vec2(-ry, rx);
+  return P;
+}
+
 void Model::planar_velocities(const VecX& q, const VecX& v) const {
   PlanarWorkspace& w = planar_workspace;
+  AngleCache& cache = angle_cache;
   const int n = num_bodies();
   w.resize(n);
   for (int i = 0; i < n; ++i) {
-    w.X[i] = planar_of(parent_transform(i, q));
+    w.X[i] = planar_parent(i, q, &cache);
     Vec3 vJ = Vec3::Zero();
     vJ[planar_axis(bodies_[i].joint)] = v[iv_[i]];
     const int p = bodies_[i].parent;
@@ -536,10 +554,11 @@ VecX Model::planar_forward_dynamics(const VecX& q, const VecX& v, const VecX& ta
 
 MatX Model::planar_mass_matrix(const VecX& q) const {
   PlanarWorkspace& w = planar_workspace;
+  AngleCache& cache = angle_cache;
   const int n = num_bodies();
   w.resize(n);
   for (int i = 0; i < n; ++i) {
-    w.X[i] = planar_of(parent_transform(i, q));
+    w.X[i] = planar_parent(i, q, &cache);
     w.IA[i] = planar_part(bodies_[i].inertia);
   }
   for (int i = n - 1; i >= 0; --i)

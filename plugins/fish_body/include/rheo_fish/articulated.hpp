@@ -45,6 +45,7 @@ Mat6 force_cross(const Vec6& v);   // v x* (on force vectors) = -(v x)^T
 Mat6 spatial_inertia(double m, const Vec3& c, const Mat3& Ic);
 
 enum class JointType { Px, Py, Pz, Rx, Ry, Rz, Free };
+struct PlanarTransform;  // articulated.cpp: the planar fast path's transform
 
 struct BodySpec {
   int parent = -1;                 // -1: the world
@@ -110,6 +111,8 @@ class Model {
   std::vector<int> axis_;
   bool planar_path_ = true;
   void planar_velocities(const VecX& q, const VecX& v) const;  // into the planar workspace
+  // Body i's planar parent transform (articulated.cpp's PlanarTransform); cache: its sin/cos cache.
+  PlanarTransform planar_parent(int i, const VecX& q, void* cache) const;
   VecX planar_forward_dynamics(const VecX& q, const VecX& v, const VecX& tau, const std::vector<Vec6>& f_ext) const;
   MatX planar_mass_matrix(const VecX& q) const;
   VecX planar_bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f_ext) const;
