@@ -4,6 +4,7 @@
 // results are reproducible to float rounding, not bitwise).
 #include "rheo_ibm/delta.hpp"
 #include "rheo_ibm/ibm.hpp"
+#include "lane_stencil.hpp"
 
 #include <rheo/errors.hpp>
 #include <rheo/skinning.hpp>
@@ -240,23 +241,10 @@ __device__ inline void finish_blocks(const double* partial, int count, double* o
 // lane / 4) takes the stencil's row of 4 (3) x cells at y offset b, z offset c, with the same
 // weights as delta::for_each_stencil_cell; the lanes' sums meet in a fixed butterfly (every lane
 // gets the same bits). 16 x more threads than markers keep the GPU's latency hidden.
-constexpr int kLanes = 16;
+constexpr int kLanes = delta::kStencilLanes;
 template <class Visit>
 __device__ inline void for_lane_cells(bool peskin, const Dims& g, double X, double Y, double Z, int lane, Visit&& visit) {
-  const int support = peskin ? 4 : 3;
-  const int b = lane & 3, c = lane >> 2;
-  if (b >= support || c >= support) return;
-  const delta::Stencil1 sy = delta::stencil(peskin, Y), sz = delta::stencil(peskin, Z);
-  const int y = sy.first + b, z = sz.first + c;
-  if (y < 0 || y >= g.ny || z < 0 || z >= g.nz) return;
-  const double wyz = sy.w[b] * sz.w[c];
-  const delta::Stencil1 sx = delta::stencil(peskin, X);
-  const unsigned long long row = (unsigned long long)g.nx * ((unsigned long long)y + (unsigned long long)g.ny * (unsigned long long)z);
-  for (int a = 0; a < support; ++a) {
-    const int x = sx.first + a;
-    if (x < 0 || x >= g.nx) continue;
-    visit(row + (unsigned long long)x, sx.w[a] * wyz);
-  }
+  delta::for_lane_cells(peskin, g.nx, g.ny, g.nz, X, Y, Z, lane, visit);
 }
 __device__ inline double lane_sum(double v) {
   for (int o = kLanes / 2; o > 0; o >>= 1) v += __shfl_xor_sync(0xffffffffu, v, o, kLanes);

@@ -6,6 +6,8 @@
 #include <rheo_fish/bodies.hpp>
 #include <rheo/skinning.hpp>
 
+#include "../src/lane_stencil.hpp"
+
 #include "../../fish_body/tests/test_config.hpp"
 
 #include <gtest/gtest.h>
@@ -13,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <random>
 #include <vector>
 
@@ -220,4 +223,27 @@ TEST(DeviceCouplingHost, PlanarDynamicsPathMatchesTheGeneralPath) {
   EXPECT_LT(worst_a, 1e-12);
   EXPECT_LT(worst_m, 1e-12);
   EXPECT_LT(worst_c, 1e-12);
+}
+
+// The GPU's 16-lane split of a marker's stencil (src/lane_stencil.hpp) visits exactly the cells of
+// delta::for_each_stencil_cell, each once, with the same weights to the bit, for both kernels and
+// markers inside, at and beyond the edges of the grid (cells outside skipped by both).
+TEST(DeviceCouplingHost, LaneStencilCoversTheStencilExactly) {
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(-1.5, 9.5);
+  const int nx = 8, ny = 7, nz = 6;
+  for (const bool peskin : {true, false})
+    for (int trial = 0; trial < 500; ++trial) {
+      const double X = u(rng), Y = u(rng), Z = u(rng);
+      std::map<unsigned long long, double> full, lanes;
+      rheo::ibm::delta::for_each_stencil_cell(peskin, nx, ny, nz, X, Y, Z, [&](unsigned long long idx, double w) { full[idx] = w; });
+      int visits = 0;
+      for (int lane = 0; lane < rheo::ibm::delta::kStencilLanes; ++lane)
+        rheo::ibm::delta::for_lane_cells(peskin, nx, ny, nz, X, Y, Z, lane, [&](unsigned long long idx, double w) {
+          ++visits;
+          lanes[idx] = w;
+        });
+      ASSERT_EQ(visits, int(full.size())) << "a cell visited twice";
+      ASSERT_EQ(lanes, full) << (peskin ? "peskin4" : "roma3") << " at " << X << ", " << Y << ", " << Z;
+    }
 }
