@@ -608,8 +608,7 @@ bool Ibm::exchange_device_rig() {
   const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
   double* attach_partial = dev.partial.p;
   double* wrench_partial = dev.partial.p + std::size_t(blocks) * per_block;
-  double* attached = dev.mapped;         // links x 16
-  double* wrench = dev.mapped + 512;     // links x 6 + 3
+  double* attached = dev.mapped;  // links x 16 (dev.mapped + 512: the wrench sums, finish_device_step)
   float* scratch = normalize_ ? dev.scratch.p : nullptr;
 
   // Link frames at the step's start, all bodies.
