@@ -170,6 +170,8 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
       auto t1 = clock::now();
       s.coupler->exchange();
       s.fluid->synchronize();
+      // The wrenches and diagnostics complete (the device path reads them on demand): counted.
+      const auto d = s.coupler->diagnostics();
       auto t2 = clock::now();
       s.fluid->step();
       s.fluid->synchronize();
@@ -180,7 +182,6 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
       exchange_s += std::chrono::duration<double>(t2 - t1).count();
       fluid_s += std::chrono::duration<double>(t3 - t2).count();
       body_s += std::chrono::duration<double>(t4 - t3).count();
-      const auto d = s.coupler->diagnostics();
       if (d.count("coupled_solve_ms")) solve_ms += d.at("coupled_solve_ms");
     }
     const double ratio = (markers_s + exchange_s + body_s) / fluid_s;
