@@ -485,12 +485,23 @@ struct Ibm::Device {
   double* mapped_device = nullptr;
   Frames start{}, end{};
   std::vector<double> frames_scratch;
-  cudaEvent_t wrenches_done = nullptr;     // recorded after the wrench reduction
   std::int64_t pending_step = 0;           // fluid steps_done() when that step was exchanged
+  // The last step's slip and wrench reductions, launched only when asked for (finish_device_step):
+  // nothing in a run reads an implicit body's wrenches, only diagnostics do.
+  struct PendingSums {
+    bool peskin = true;
+    Dims g{};
+    Rig rig{};
+    RigMarkers m{};
+    Scales sc{};
+    const float* f = nullptr;
+    double* partial = nullptr;
+    unsigned lane_blocks = 0, blocks = 0;
+    cudaStream_t stream = nullptr;
+  } sums;
   ~Device() {
     if (pinned) cudaFreeHost(pinned);
     if (mapped) cudaFreeHost(mapped);
-    if (wrenches_done) cudaEventDestroy(wrenches_done);
   }
 };
 
@@ -508,7 +519,7 @@ static bool rig_eligible(const std::vector<Body*>& bodies, const std::vector<boo
 bool Ibm::exchange_device_rig() {
   Device& dev = *device_;
   if (!device_markers_) return false;
-  finish_device_step();  // the last step's sums, before their buffers and frames are reused
+  device_step_pending_ = false;  // the last step's sums were not asked for: never computed
   const Grid& grid = fluid_->grid();
   cudaStream_t stream = static_cast<cudaStream_t>(fluid_->stream());
   if (dev.rig_ready && dev.rig_bodies != bodies_) dev.rig_ready = false;
@@ -568,7 +579,6 @@ bool Ibm::exchange_device_rig() {
     if (!dev.mapped) {
       check(cudaHostAlloc(&dev.mapped, 2 * 512 * sizeof(double), cudaHostAllocMapped), "cudaHostAlloc (mapped)");
       check(cudaHostGetDevicePointer(reinterpret_cast<void**>(&dev.mapped_device), dev.mapped, 0), "cudaHostGetDevicePointer");
-      check(cudaEventCreateWithFlags(&dev.wrenches_done, cudaEventDisableTiming), "cudaEventCreate");
     }
     if (normalize_) {
       dev.scratch.ensure(grid.cells());
@@ -645,10 +655,8 @@ bool Ibm::exchange_device_rig() {
   diagnostics_["coupled_solve_ms"] = 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_solve).count();
 
   rig_force_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.end, rig, m, sc, f.data, scratch);
-  rig_slip_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, m, n, f.data);
-  rig_wrench_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, wrench_partial, dev.mapped_device + 512, dev.tickets.p + 1);
   check(cudaGetLastError(), "launch");
-  check(cudaEventRecord(dev.wrenches_done, stream), "cudaEventRecord");
+  dev.sums = Device::PendingSums{peskin, g, rig, m, sc, f.data, wrench_partial, lane_blocks, blocks, stream};
   dev.force_clean = true;
   dev.force_field = f.data;
   dev.pending_step = fluid_->steps_done();
@@ -660,8 +668,14 @@ bool Ibm::exchange_device_rig() {
 void Ibm::finish_device_step_impl() const {
   Device& dev = *device_;
   device_step_pending_ = false;
-  check(cudaEventSynchronize(dev.wrenches_done), "synchronize (wrenches)");
   if (fluid_->steps_done() < dev.pending_step || dev.rig_bodies != bodies_) return;  // reset or re-attached since: stale
+  // The step's marker state, frames and force field are still in place (the fluid step keeps the
+  // force field; the next exchange calls this first).
+  const Device::PendingSums& p = dev.sums;
+  rig_slip_kernel<<<p.lane_blocks, kRigThreads, 0, p.stream>>>(p.peskin, p.g, p.m, p.rig.n, p.f);
+  rig_wrench_kernel<<<p.blocks, kRigThreads, 0, p.stream>>>(dev.start, p.rig, p.m, p.sc, p.partial, dev.mapped_device + 512, dev.tickets.p + 1);
+  check(cudaGetLastError(), "launch");
+  check(cudaStreamSynchronize(p.stream), "synchronize (wrenches)");
   const std::size_t n = dev.rig_n;
   const int links = dev.rig_links;
   const double* wrench = dev.mapped + 512;  // links x 6 + 3

@@ -193,7 +193,7 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
     // whole coupled step adds to the fluid step alone, both averaged over n steps.
     auto t0 = clock::now();
     for (int i = 0; i < n; ++i) s.step();
-    (void)s.coupler->diagnostics();  // reads the last step's wrench sums (exchange() does not wait for them)
+    (void)s.coupler->diagnostics();  // the last step's wrench sums (the device path reduces them on demand)
     s.fluid->synchronize();
     auto t1 = clock::now();
     for (int i = 0; i < n; ++i) s.fluid->step();

@@ -100,8 +100,9 @@ class Ibm final : public Coupler {
   struct Device;
   Device* device_ = nullptr;  // CUDA buffers when the fluid lives on the device
   bool device_markers_ = true, device_rig_active_ = false;
-  // Markers on the device: the step's wrench and slip sums are read when first asked for (or by
-  // the next exchange), so exchange() returns without waiting for them.
+  // Markers on the device: the step's slip and wrench reductions run when first asked for
+  // (diagnostics(), wrenches()); implicit bodies do not use the wrenches, so a step nobody asks
+  // about is never reduced and exchange() does not wait for it.
   mutable bool device_step_pending_ = false;
   void finish_device_step() const {
     if (device_step_pending_) finish_device_step_impl();
