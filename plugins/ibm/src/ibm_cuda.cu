@@ -669,13 +669,14 @@ void Ibm::finish_device_step_impl() const {
   Device& dev = *device_;
   device_step_pending_ = false;
   if (fluid_->steps_done() < dev.pending_step || dev.rig_bodies != bodies_) return;  // reset or re-attached since: stale
-  // The step's marker state, frames and force field are still in place (the fluid step keeps the
-  // force field; the next exchange calls this first).
-  const Device::PendingSums& p = dev.sums;
-  rig_slip_kernel<<<p.lane_blocks, kRigThreads, 0, p.stream>>>(p.peskin, p.g, p.m, p.rig.n, p.f);
-  rig_wrench_kernel<<<p.blocks, kRigThreads, 0, p.stream>>>(dev.start, p.rig, p.m, p.sc, p.partial, dev.mapped_device + 512, dev.tickets.p + 1);
+  // The step's marker state, start frames and force field are still in place until the next
+  // exchange (the fluid step keeps the force field).
+  const Device::PendingSums& sums = dev.sums;
+  rig_slip_kernel<<<sums.lane_blocks, kRigThreads, 0, sums.stream>>>(sums.peskin, sums.g, sums.m, sums.rig.n, sums.f);
+  rig_wrench_kernel<<<sums.blocks, kRigThreads, 0, sums.stream>>>(dev.start, sums.rig, sums.m, sums.sc, sums.partial, dev.mapped_device + 512,
+                                                                  dev.tickets.p + 1);
   check(cudaGetLastError(), "launch");
-  check(cudaStreamSynchronize(p.stream), "synchronize (wrenches)");
+  check(cudaStreamSynchronize(sums.stream), "synchronize (wrenches)");
   const std::size_t n = dev.rig_n;
   const int links = dev.rig_links;
   const double* wrench = dev.mapped + 512;  // links x 6 + 3
