@@ -57,6 +57,10 @@ Schema fish_body_schema() {
   s.integer("markers", "1", 10000, "surface markers (Poisson-disk samples) for the coupler").range(10, 2000000);
   s.integer("marker_seed", "1", 1, "seed of the marker sampling (same seed, same markers)").min(0);
   s.real("candidate_factor", "1", 20.0, "candidates per marker for weighted sample elimination").range(2.0, 50.0);
+  s.real("marker_inset", "m", 0.0,
+         "built-in fish: markers this far inside the surface, each cross-section's half-width and half-height reduced "
+         "(at least to 0: thin parts collapse onto the mid-plane); with the ibm coupler try 0.5 dx (README, swimming)")
+      .range(0.0, 1.0);
   s.real("skin_blend", "1", 0.02, "half-width of the skinning blend across each joint, fraction of the length").range(0.0, 0.2);
   s.integer("substeps", "1", 4, "RK4 substeps per step (body time step = step / substeps)").range(1, 1000);
   s.real("mass_resolution", "m", 0.0005, "grid spacing of the mass-property integration").range(1e-6, 0.1);
@@ -192,6 +196,18 @@ FishBody::FishBody(const Config& config, const Context& context) {
                                       std::uint64_t(config.get<std::int64_t>("marker_seed")), config.get<double>("candidate_factor"));
   markers_.rest = samples.points;
   markers_.area = samples.area;
+  const double inset = config.get<double>("marker_inset");
+  if (inset > 0) {
+    if (!mesh_file.empty()) config.fail("marker_inset", "works with the built-in fish only (mesh is set)");
+    const double width = config.get<double>("width"), height = config.get<double>("height");
+    if (inset >= 0.5 * std::max(width, height)) config.fail("marker_inset", "must be below half the fish's width and height");
+    // Each marker keeps its angle on its elliptic cross-section; the ellipse shrinks by `inset`.
+    for (auto& pt : markers_.rest) {
+      const auto [a, b] = fish_half_extents(std::clamp(-pt.x() / length_, 0.0, 1.0), width, height);
+      if (a > 0) pt.y() *= std::max(a - inset, 0.0) / a;
+      if (b > 0) pt.z() *= std::max(b - inset, 0.0) / b;
+    }
+  }
   for (const auto& pt : markers_.rest) {
     std::array<std::int32_t, 2> l;
     std::array<double, 2> w;

@@ -46,20 +46,25 @@ double naca_profile(double s) {
 
 }  // namespace
 
+std::pair<double, double> fish_half_extents(double s, double width, double height) {
+  const double min_half = 0.01 * width;  // the tail stays a thin plate, never a zero-thickness sheet
+  const double half_width = std::max(0.5 * width * naca_profile(s), s > 0.5 ? min_half : 0.0);
+  double half_height = 0.5 * height * naca_profile(s);
+  if (s > 0.85) {  // caudal fin: the height grows back to 0.9 of the maximum at the tail
+    const double fin = 0.5 * height * 0.9 * (s - 0.85) / 0.15;
+    half_height = std::max(half_height, fin);
+  }
+  return {half_width, half_height};
+}
+
 TriMesh make_fish_mesh(double length, double width, double height, int stations, int around) {
   TriMesh m;
   // Stations clustered toward the nose and the tail (cosine spacing); the nose and tail tips are
   // single vertices closing the surface.
   m.vertices.push_back(Vec3::Zero());  // nose
-  const double min_half = 0.01 * width;  // the tail stays a thin plate, never a zero-thickness sheet
   for (int k = 1; k < stations; ++k) {
     const double s = 0.5 * (1.0 - std::cos(kPi * double(k) / double(stations)));
-    const double half_width = std::max(0.5 * width * naca_profile(s), s > 0.5 ? min_half : 0.0);
-    double half_height = 0.5 * height * naca_profile(s);
-    if (s > 0.85) {  // caudal fin: the height grows back to 0.9 of the maximum at the tail
-      const double fin = 0.5 * height * 0.9 * (s - 0.85) / 0.15;
-      half_height = std::max(half_height, fin);
-    }
+    const auto [half_width, half_height] = fish_half_extents(s, width, height);
     for (int j = 0; j < around; ++j) {
       const double phi = 2.0 * kPi * double(j) / double(around);
       m.vertices.emplace_back(-s * length, half_width * std::cos(phi), half_height * std::sin(phi));

@@ -7,6 +7,7 @@
 #include <array>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace rheo::fish {
@@ -27,6 +28,8 @@ struct TriMesh {
 // 00xx thickness law scaled to `width` and `height`, the height widening into a caudal fin over
 // the last 15% of the length. `stations` rings of `around` vertices.
 TriMesh make_fish_mesh(double length, double width, double height, int stations = 96, int around = 40);
+// The built-in fish's cross-section half-width and half-height at s = distance from the nose / length.
+std::pair<double, double> fish_half_extents(double s, double width, double height);
 
 // An OBJ mesh, scaled by `scale`, moved so its nose (largest x) is at x = 0 and its y-z bounding
 // box is centred on the axis. Throws std::runtime_error with the reason if it cannot be read.
