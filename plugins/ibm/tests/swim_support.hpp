@@ -7,6 +7,7 @@
 #include <rheo_tasks/gait.hpp>
 
 #include <algorithm>
+#include <numbers>
 #include <cstdio>
 
 namespace rheo::ibm::test {
@@ -20,13 +21,15 @@ struct SwimResult {
   double force_x = 0;       // mean fluid force on the body over the last second, N (+x: forward)
   double force_y_rms = 0;   // rms lateral fluid force on the body over the last second, N
   double slip_rms = 0;      // mean of the coupler's slip_rms over the last second, m/s
+  double body_mass = 0;     // kg
+  double heave_mass = 0;    // heave: fluid force in phase with -acceleration / acceleration, kg
   std::vector<double> joint_pp;         // achieved joint peak-to-peak over the last second, rad
   std::vector<double> joint_target_pp;  // commanded, rad
   bool finite = true;
 };
 
 // How the fish is held and driven (measurements: README "Why the fish did not swim").
-enum class Root { Free, Fixed, Towed };   // towed: forward (+x) at tow_speed, y and yaw held
+enum class Root { Free, Fixed, Towed, Heave };  // towed: forward (+x) at tow_speed; heave: y = heave_amplitude sin(2 pi f t); others held
 enum class Joints { Pd, Prescribed, Straight };
 
 struct SwimCase {
@@ -48,6 +51,7 @@ struct SwimCase {
   Root root = Root::Free;
   Joints joints = Joints::Pd;
   double tow_speed = 0.0;  // m/s
+  double heave_amplitude = 0.0;  // m
 };
 
 inline SwimResult swim_case(const SwimCase& c) {
@@ -93,7 +97,7 @@ inline SwimResult swim_case(const SwimCase& c) {
   if (!dofs.empty()) {
     const Joints jm = c.joints;
     const Root rm = c.root;
-    const double tow = c.tow_speed;
+    const double tow = c.tow_speed, heave = c.heave_amplitude, omega = 2 * std::numbers::pi * c.frequency;
     body->prescribe(dofs, [=](double t, double* q, double* v, double* a) {
       for (std::size_t k = 0; k < nroot; ++k) {
         q[k] = q_root[int(k)];
@@ -102,6 +106,11 @@ inline SwimResult swim_case(const SwimCase& c) {
       if (rm == Root::Towed) {
         q[0] = q_root[0] + tow * t;
         v[0] = tow;
+      }
+      if (rm == Root::Heave) {
+        q[1] = q_root[1] + heave * std::sin(omega * t);
+        v[1] = heave * omega * std::cos(omega * t);
+        a[1] = -heave * omega * omega * std::sin(omega * t);
       }
       if (jm == Joints::Prescribed) {
         // Angle, rate and (central-difference) acceleration of the gait's joint targets.
@@ -126,6 +135,7 @@ inline SwimResult swim_case(const SwimCase& c) {
     if (m0.x[i] < m0.x[tail]) tail = i;
 
   const int steps = int(c.seconds / c.dt + 0.5), window = int(c.window / c.dt + 0.5);
+  double fa = 0, aa = 0;  // heave: sums of F_y a and a^2
   double x_start = 0, ymin = 1e9, ymax = -1e9, hmin = 1e9, hmax = -1e9, fx = 0, fy2 = 0, slip = 0;
   const std::size_t nj = joints.size();
   std::vector<double> jmin(nj, 1e9), jmax(nj, -1e9), tmin(nj, 1e9), tmax(nj, -1e9);
@@ -148,6 +158,12 @@ inline SwimResult swim_case(const SwimCase& c) {
       fx += d.at("force_x") / window;
       fy2 += d.at("force_y") * d.at("force_y") / window;
       slip += d.at("slip_rms") / window;
+      if (c.root == Root::Heave) {
+        // The exchange before this step acted over [t, t + dt]: the acceleration at its middle.
+        const double w = 2 * std::numbers::pi * c.frequency, acc = -c.heave_amplitude * w * w * std::sin(w * (t + 0.5 * c.dt));
+        fa += d.at("force_y") * acc;
+        aa += acc * acc;
+      }
       for (std::size_t j = 0; j < nj; ++j) {
         jmin[j] = std::min(jmin[j], now.joint_positions[j]);
         jmax[j] = std::max(jmax[j], now.joint_positions[j]);
@@ -196,6 +212,8 @@ inline SwimResult swim_case(const SwimCase& c) {
   r.force_x = fx;
   r.force_y_rms = std::sqrt(fy2);
   r.slip_rms = slip;
+  r.body_mass = body->mass();
+  r.heave_mass = aa > 0 ? -fa / aa : 0.0;
   for (std::size_t j = 0; j < nj; ++j) {
     r.joint_pp.push_back(jmax[j] - jmin[j]);
     r.joint_target_pp.push_back(tmax[j] - tmin[j]);

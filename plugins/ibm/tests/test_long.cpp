@@ -73,9 +73,10 @@ TEST(Long, SwimmingPapersGrid) {
 
 // Hand experiments (README "Why the fish did not swim"): env SWIM_F, SWIM_KP, SWIM_KD, SWIM_DAMP,
 // SWIM_T, SWIM_CELLS (nx,ny,nz), SWIM_MARKERS, SWIM_RELAX, SWIM_SPONGE, SWIM_DX, SWIM_DT,
-// SWIM_ROOT (free | fixed | towed), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
+// SWIM_ROOT (free | fixed | towed | heave), SWIM_HEAVE (m), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
 // SWIM_AMP, SWIM_ITER, SWIM_THICK, SWIM_COUPLING (implicit | explicit), SWIM_VERBOSE (print every N steps),
-// SWIM_COLLISION, SWIM_LES, SWIM_NU, SWIM_CSMAG (fluid keys), SWIM_TWOSTEP (0: one-step prediction), SWIM_PROFILE.
+// SWIM_COLLISION, SWIM_LES, SWIM_NU, SWIM_CSMAG (fluid keys), SWIM_TWOSTEP (0: one-step prediction), SWIM_PROFILE,
+// SWIM_INSET (fish marker_inset, m).
 TEST(Long, SwimExperiment) {
   auto env = [](const char* k, double d) { const char* v = std::getenv(k); return v ? std::atof(v) : d; };
   auto envs = [](const char* k, const char* d) { const char* v = std::getenv(k); return std::string(v ? v : d); };
@@ -100,15 +101,18 @@ TEST(Long, SwimExperiment) {
   if (std::getenv("SWIM_NU")) c.fluid_extra.push_back({"viscosity", env("SWIM_NU", 1e-4)});
   if (std::getenv("SWIM_CSMAG")) c.fluid_extra.push_back({"smagorinsky_constant", env("SWIM_CSMAG", 0.1)});
   const std::string root = envs("SWIM_ROOT", "free"), joints = envs("SWIM_JOINTS", "pd");
-  c.root = root == "fixed" ? Root::Fixed : root == "towed" ? Root::Towed : Root::Free;
+  c.root = root == "fixed" ? Root::Fixed : root == "towed" ? Root::Towed : root == "heave" ? Root::Heave : Root::Free;
+  c.heave_amplitude = env("SWIM_HEAVE", 0.01);
   c.joints = joints == "prescribed" ? Joints::Prescribed : joints == "straight" ? Joints::Straight : Joints::Pd;
   c.tow_speed = env("SWIM_TOW", 0.0);
   c.profile = env("SWIM_PROFILE", 0) != 0;
+  c.body_extra = {{"marker_inset", env("SWIM_INSET", 0.0)}};
   const SwimResult r = swim_case(c);
   std::printf("experiment: root %s joints %s f %.1f: %.3f BL/s, tail %.4f m, St %.3f, head yaw pp %.3f rad, force_x %.5f N, "
               "force_y rms %.4f N, slip %.4f m/s\n",
               root.c_str(), joints.c_str(), c.frequency, r.speed_bl, r.tail_pp, r.strouhal, r.heading_pp, r.force_x, r.force_y_rms,
               r.slip_rms);
+  if (c.root == Root::Heave) std::printf("  heave: in-phase mass %.4f kg (body %.4f kg)\n", r.heave_mass, r.body_mass);
   for (std::size_t j = 0; j < r.joint_pp.size(); ++j)
     std::printf("  joint %zu: achieved pp %.4f rad, commanded pp %.4f rad\n", j, r.joint_pp[j], r.joint_target_pp[j]);
 }
