@@ -31,7 +31,7 @@ Schema sac_schema() {
   s.real("target_entropy_per_action", "nats", d.target_entropy_per_action, "target entropy = this x dim(A) (SAC: -1)").range(-100.0, 100.0);
   s.real("log_std_min", "1", d.log_std_min, "lower clamp of the policy's log standard deviation").range(-50.0, 0.0);
   s.real("log_std_max", "1", d.log_std_max, "upper clamp of the policy's log standard deviation").range(-10.0, 10.0);
-  s.integer("threads", "1", d.threads, "GEMM threads (OpenBLAS pool; oneDNN's with bf16_hidden); libtorch's own pool stays at 1").range(1, 256);
+  s.integer("threads", "1", d.threads, "threads of the update: 2 (or more) runs its job pairs on a helper thread, each GEMM single-threaded; same numbers as 1").range(1, 256);
   s.boolean("bf16_hidden", d.bf16_hidden, "hidden-to-hidden GEMMs of the update in bfloat16 (fp32 accumulation, oneDNN; needs AVX512-BF16); parameters stay float32");
   return s;
 }
@@ -663,9 +663,7 @@ void Sac::critic_job(int c, bool step, const kernels::AdamCoefficients& adam) {
   // For the actor's loss: Q_c(s, a_pi) (the critic just updated, as SB3) and d Q_c / d a_pi for
   // every row, by back-propagating a unit output gradient; the actor's job weights them.
   mlp_forward(critic_view_[c], ws_.policy_in, pass);
-  t0 = clock();
-  pass.grad[L].fill_(1.0f);
-  add_kind(SacProfile::squash, t0);
+  std::fill_n(f32(pass.grad[L]), pass.grad[L].numel(), 1.0f);
   mlp_backward(critic_view_[c], ws_.policy_in, pass, nullptr, ws_.dq_da[c], obs_dim_);
 }
 

@@ -7,15 +7,18 @@
 //    `updates` updates; wall and process CPU time, GFLOP/s and the fraction of the sgemm limit.
 // 4. The REFERENCES.md §7 anchor (one autograd Adam step of a 19-256-256-1 MLP, batch 256) so
 //    numbers from a loaded machine can be scaled.
+#include "rheo_agents/job_pair.hpp"
 #include "rheo_agents/sac.hpp"
 
 #include <torch/torch.h>
 
+#include <array>
 #include <chrono>
+#include <functional>
 #include <cstdio>
 #include <cstdlib>
-#include <ctime>
 #include <dlfcn.h>
+#include <sys/resource.h>
 #include <string>
 #include <vector>
 
@@ -27,15 +30,22 @@ struct Timing {
   double wall_ms, cpu_ms;
 };
 
+// CPU time of the whole process (all threads, user + system), from getrusage.
+double process_cpu_ms() {
+  rusage u{};
+  ::getrusage(RUSAGE_SELF, &u);
+  auto ms = [](const timeval& t) { return 1e3 * double(t.tv_sec) + 1e-3 * double(t.tv_usec); };
+  return ms(u.ru_utime) + ms(u.ru_stime);
+}
+
 template <class F>
 Timing time_per_call(int reps, F&& f) {
-  const std::clock_t c0 = std::clock();
+  const double c0 = process_cpu_ms();
   const auto t0 = Clock::now();
   for (int i = 0; i < reps; ++i) f();
   const auto t1 = Clock::now();
-  const std::clock_t c1 = std::clock();
-  return {std::chrono::duration<double, std::milli>(t1 - t0).count() / reps,
-          1000.0 * double(c1 - c0) / CLOCKS_PER_SEC / reps};
+  const double c1 = process_cpu_ms();
+  return {std::chrono::duration<double, std::milli>(t1 - t0).count() / reps, (c1 - c0) / reps};
 }
 
 void set_blas_threads(int n) {
@@ -124,6 +134,29 @@ int main(int argc, char** argv) {
       if (t == threads) break;
     }
     torch::set_num_threads(1);
+  }
+  // The limit of the update's own scheme: two single-threaded GEMMs at once, one per thread
+  // (JobPair, as the update's job pairs), float32 and bfloat16; GFLOP/s of both together.
+  if (threads > 1) {
+    set_blas_threads(1);
+    torch::set_num_threads(1);
+    JobPair pair;
+    for (const bool half : {false, true}) {
+      if (half && !bf16_gemm_supported()) break;
+      const auto type = half ? torch::kBFloat16 : torch::kFloat32;
+      std::array<torch::Tensor, 2> a, w, c;
+      for (int k = 0; k < 2; ++k) {
+        a[k] = torch::randn({B, H}).to(type);
+        w[k] = torch::randn({H, H}).to(type);
+        c[k] = torch::empty({B, H}, type);
+      }
+      const std::function<void(int)> job = [&](int k) { at::mm_out(c[k], a[k], w[k].t()); };
+      for (int i = 0; i < 10; ++i) pair.run(job);
+      const auto tm = time_per_call(300, [&] { pair.run(job); });
+      std::printf("%s [B,H]x[H,H]^T twice at once, one per thread (the update's job pairs): %.3f ms wall (%.3f cpu), "
+                  "%.1f GFLOP/s together\n",
+                  half ? "bf16 GEMM" : "sgemm", tm.wall_ms, tm.cpu_ms, 4.0 * double(B * H * H) / (tm.wall_ms * 1e6));
+    }
   }
 
   // 2. Per-operation cost of libtorch without arithmetic: a 4-element in-place add, a 4x4 mm into

@@ -36,7 +36,7 @@ struct SacParams {
   bool auto_alpha = true;
   double target_entropy_per_action = -1.0;  // target entropy = this x dim(A)
   double log_std_min = -20.0, log_std_max = 2.0;
-  int threads = 1;  // BLAS threads of the GEMMs (OpenBLAS; oneDNN's OpenMP pool with bfloat16)
+  int threads = 1;  // >= 2: the update's job pairs on two threads (JobPair); every GEMM single-threaded
   // Precision of the hidden-to-hidden GEMMs of the update: false = float32 everywhere; true =
   // bfloat16 inputs with float32 accumulation (oneDNN), first and last layers, Adam, the targets
   // and all stored parameters float32. Off by default; see README "Performance".
