@@ -76,7 +76,7 @@ TEST(Long, SwimmingPapersGrid) {
 // SWIM_ROOT (free | fixed | towed | heave), SWIM_HEAVE (m), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
 // SWIM_AMP, SWIM_ITER, SWIM_THICK, SWIM_COUPLING (implicit | explicit), SWIM_VERBOSE (print every N steps),
 // SWIM_COLLISION, SWIM_LES, SWIM_NU, SWIM_CSMAG (fluid keys), SWIM_TWOSTEP (0: one-step prediction), SWIM_PROFILE,
-// SWIM_INSET (fish marker_inset, m).
+// SWIM_INSET (fish marker_inset, m), SWIM_KERNEL (peskin4 | roma3).
 TEST(Long, SwimExperiment) {
   auto env = [](const char* k, double d) { const char* v = std::getenv(k); return v ? std::atof(v) : d; };
   auto envs = [](const char* k, const char* d) { const char* v = std::getenv(k); return std::string(v ? v : d); };
@@ -95,7 +95,7 @@ TEST(Long, SwimExperiment) {
   c.dt = env("SWIM_DT", 0.004);
   c.coupler = {{"relaxation", env("SWIM_RELAX", 0.5)}, {"iterations", std::int64_t(env("SWIM_ITER", 1))},
                {"thickness", env("SWIM_THICK", 1.0)}, {"coupling", envs("SWIM_COUPLING", "implicit")},
-               {"two_step_prediction", env("SWIM_TWOSTEP", 1) != 0}};
+               {"two_step_prediction", env("SWIM_TWOSTEP", 1) != 0}, {"kernel", envs("SWIM_KERNEL", "peskin4")}};
   c.fluid_extra = {{"sponge_cells", std::int64_t(env("SWIM_SPONGE", 8))}, {"collision", envs("SWIM_COLLISION", "bgk")},
                    {"les", envs("SWIM_LES", "smagorinsky")}};
   if (std::getenv("SWIM_NU")) c.fluid_extra.push_back({"viscosity", env("SWIM_NU", 1e-4)});
