@@ -40,7 +40,8 @@ add_executable(rheo_agents_tests
 )
 target_link_libraries(rheo_agents_tests PRIVATE rheo_agents_core GTest::gtest_main)
 target_compile_options(rheo_agents_tests PRIVATE ${RHEO_WARNINGS})
-gtest_discover_tests(rheo_agents_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60
+# Test names prefixed "agents." so that `ctest -R agents` selects this folder's tests.
+gtest_discover_tests(rheo_agents_tests TEST_PREFIX "agents." PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60
                      ENVIRONMENT "OPENBLAS_NUM_THREADS=1")
 
 # Learning tests against the pendulum task (rheo_tasks_core, when the tasks folder is built).
@@ -48,7 +49,7 @@ if(TARGET rheo_tasks_core)
   add_executable(rheo_agents_learning_tests tests/test_pendulum_learning.cpp tests/test_estimated_flow_controller.cpp)
   target_link_libraries(rheo_agents_learning_tests PRIVATE rheo_agents_core rheo_tasks_core GTest::gtest_main)
   target_compile_options(rheo_agents_learning_tests PRIVATE ${RHEO_WARNINGS})
-  gtest_discover_tests(rheo_agents_learning_tests PROPERTIES LABELS validation DISCOVERY_TIMEOUT 60
+  gtest_discover_tests(rheo_agents_learning_tests TEST_PREFIX "agents." PROPERTIES LABELS validation DISCOVERY_TIMEOUT 60
                        ENVIRONMENT "OPENBLAS_NUM_THREADS=1")
 endif()
 
