@@ -176,13 +176,16 @@ void Ibm::gather_markers() {
 void Ibm::exchange() {
   if (!fluid_) throw Error("ibm: exchange() before attach()");
   const auto t0 = std::chrono::steady_clock::now();
-  if (fluid_->velocity().space == MemorySpace::Device) {
+  const bool device = fluid_->velocity().space == MemorySpace::Device;
+  if (device) {
     exchange_device();  // ibm_cuda.cu: gathers the markers (skinned on the device where bodies allow) and the wrenches
   } else {
     gather_markers();
     exchange_host();
     reduce_wrenches();
   }
+  // 1 where the two-step prediction ran (the CUDA path does not have it yet).
+  diagnostics_["two_step_prediction"] = two_step_ && !device ? 1.0 : 0.0;
   seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   diagnostics_["exchange_ms"] = 1e3 * seconds_;
 }
