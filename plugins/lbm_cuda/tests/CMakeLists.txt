@@ -5,6 +5,15 @@ include(GoogleTest)
 add_executable(lbm_cuda_unit_tests test_aa_pattern.cpp test_fp16_storage.cpp test_plugin.cpp)
 target_link_libraries(lbm_cuda_unit_tests PRIVATE rheo_lbm_cuda_core GTest::gtest_main)
 target_compile_options(lbm_cuda_unit_tests PRIVATE ${RHEO_WARNINGS})
+# test_aa_pattern.cpp instantiates every kernel form for both lattices, all collision models and
+# storages: at -O3 g++ spent 6.5 minutes on it (11 s at -O0; measured on the 2-core machine), on
+# CI's critical path and on a GPU host's (the device build ran out of its time on it). Its boxes
+# are tiny, so the tests run in seconds unoptimised, and they compare two functions of the same
+# translation unit bit for bit (IEEE arithmetic either way). test_fp16_storage.cpp runs long
+# cases and compiles in half a minute: it keeps -O3.
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  set_source_files_properties(test_aa_pattern.cpp PROPERTIES COMPILE_OPTIONS "-O0")
+endif()
 gtest_discover_tests(lbm_cuda_unit_tests PROPERTIES LABELS unit)
 
 # Needs a GPU (label gpu): conformance with lbm_cpu on the same scene, the lbm_cpu validation
