@@ -71,6 +71,32 @@ TEST(Long, SwimmingPapersGrid) {
   EXPECT_GT(fast.speed_bl, slow.speed_bl);
 }
 
+// The resolution finding (README, "Why the fish does not swim"): the same fish and gait at dx 1 cm
+// (32 cells per body length; 160 x 64 x 32 cells, dt 2 ms so the lattice speeds stay those of the
+// paper's grid, 8000 markers, sponge 16) with the Roma 3-point kernel swims, and faster at 3 Hz:
+// measured 0.152 / 0.252 BL/s (St 3.2 / 2.7), against 0.02 BL/s at dx 2 cm. Bounds: forward at
+// 0.1 BL/s or more at both frequencies (half the lower measured value, well above the 2 cm grid's
+// 0.024) and faster at 3 Hz. St is reported, not asserted (above 1 here: not yet plausible).
+TEST(Long, SwimmingFineGridRoma3) {
+  SwimResult r[2];
+  for (int k = 0; k < 2; ++k) {
+    SwimCase c;
+    c.frequency = k == 0 ? 2.0 : 3.0;
+    c.dx = 0.01;
+    c.dt = 0.002;
+    c.cells = {160, 64, 32};
+    c.markers = 8000;
+    c.coupler = {{"kernel", std::string("roma3")}};
+    c.fluid_extra = {{"sponge_cells", std::int64_t(16)}};
+    r[k] = swim_case(c);
+  }
+  std::printf("swimming, dx 1 cm, roma3: 2 Hz: %.3f BL/s, tail %.3f m, St %.2f, yaw %.2f; 3 Hz: %.3f BL/s, tail %.3f m, St %.2f, yaw %.2f\n",
+              r[0].speed_bl, r[0].tail_pp, r[0].strouhal, r[0].heading_pp, r[1].speed_bl, r[1].tail_pp, r[1].strouhal, r[1].heading_pp);
+  EXPECT_GT(r[0].speed_bl, 0.1);
+  EXPECT_GT(r[1].speed_bl, 0.1);
+  EXPECT_GT(r[1].speed_bl, r[0].speed_bl);
+}
+
 // Hand experiments (README "Why the fish did not swim"): env SWIM_F, SWIM_KP, SWIM_KD, SWIM_DAMP,
 // SWIM_T, SWIM_CELLS (nx,ny,nz), SWIM_MARKERS, SWIM_RELAX, SWIM_SPONGE, SWIM_DX, SWIM_DT,
 // SWIM_ROOT (free | fixed | towed | heave), SWIM_HEAVE (m), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
