@@ -184,8 +184,8 @@ void Ibm::exchange() {
     exchange_host();
     reduce_wrenches();
   }
-  // 1 where the two-step prediction ran (the CUDA path does not have it yet).
-  diagnostics_["two_step_prediction"] = two_step_ && !device ? 1.0 : 0.0;
+  // 1 where the two-step prediction ran (host and both device paths have it).
+  diagnostics_["two_step_prediction"] = two_step_ ? 1.0 : 0.0;
   seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   diagnostics_["exchange_ms"] = 1e3 * seconds_;
 }
