@@ -17,7 +17,12 @@
 // one included first the tag would say "other-stdlib" whatever the library is.
 #include <cstddef>
 
-#define RHEO_API_VERSION_DEFAULT 1
+// Bumped whenever a plugin interface's layout changes (a virtual added to a base class moves the
+// vtable: a plugin built against older headers would be called through the wrong slot).
+// 2: Body gained the implicit coupling (implicit_coupling, solve_coupled_step) and the skinning
+//    rig for couplers that move markers themselves (skinning_rig, link_frames,
+//    solve_coupled_step_reduced).
+#define RHEO_API_VERSION_DEFAULT 2
 #ifndef RHEO_API_VERSION
 #define RHEO_API_VERSION RHEO_API_VERSION_DEFAULT
 #endif
