@@ -583,7 +583,12 @@ void Runner::plots() {
   const fs::path dir = options_.run_dir / "plots";
   fs::create_directories(dir);
   std::string error;
-  auto quoted = [](const fs::path& p) { return "'" + p.string() + "'"; };
+  auto quoted = [](const fs::path& p) {
+    std::string q(1, '\'');  // appended piecewise: "'" + s + "'" trips GCC 12's false -Wrestrict
+    q += p.string();
+    q += '\'';
+    return q;
+  };
   const std::string common = "set terminal pngcairo size 900,600 noenhanced\nset datafile separator ','\nset grid\n"
                              "set key autotitle columnhead\n";
   // Returns of every episode, by phase.
