@@ -2,6 +2,8 @@
 // the message (FILE:LINE:COL, the offending key or name, the valid choices, the nearest match).
 // Plugins come only from the fixture folders (RHEO_NO_DEFAULT_PLUGIN_PATH=1), so the tests do
 // not depend on which real plugins are built.
+#include <rheo/api.hpp>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -272,7 +274,8 @@ TEST_F(Cli, AbiMismatchIsRefusedWithExpectedAndFound) {
   const auto r = run(std::string("plugins --plugin-path '") + BADABI_PLUGIN_DIR + "'");
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.output.find(std::string(BADABI_PLUGIN_DIR) +
-                          "/librheo_badabi.so: error: plugin API version mismatch: expected 1, found 999"),
+                          "/librheo_badabi.so: error: plugin API version mismatch: expected " +
+                          std::to_string(rheo::kApiVersion) + ", found 999"),
             std::string::npos)
       << r.output;
   EXPECT_NE(r.output.find("found 'rheo-api-999;"), std::string::npos) << r.output;
@@ -280,7 +283,8 @@ TEST_F(Cli, AbiMismatchIsRefusedWithExpectedAndFound) {
   const auto file = scene(kValidScene);
   const auto r2 = run("check " + file + fixtures() + " --plugin-path '" + BADABI_PLUGIN_DIR + "'");
   EXPECT_EQ(r2.code, 1);
-  EXPECT_NE(r2.output.find("expected 1, found 999"), std::string::npos) << r2.output;
+  EXPECT_NE(r2.output.find("expected " + std::to_string(rheo::kApiVersion) + ", found 999"), std::string::npos)
+      << r2.output;
 }
 
 TEST_F(Cli, DuplicatePluginNameNamesBothLibraries) {
@@ -322,7 +326,7 @@ TEST_F(Cli, PluginsJsonIsValidAndComplete) {
   const auto& probe = doc["plugins"][0];
   EXPECT_EQ(probe["name"], "schema_probe");
   EXPECT_EQ(probe["kind"], "task");
-  EXPECT_EQ(probe["api_version"], 1);
+  EXPECT_EQ(probe["api_version"], rheo::kApiVersion);
   EXPECT_NE(probe["library"].get<std::string>().find("librheo_schema_probe.so"), std::string::npos);
   ASSERT_EQ(probe["parameters"].size(), 8u);
   const auto& gain = probe["parameters"][0];
@@ -389,7 +393,7 @@ TEST_F(Cli, HelpAndVersion) {
   auto r = run("--version");
   EXPECT_EQ(r.code, 0);
   EXPECT_NE(r.output.find("rheo 0."), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("plugin API 1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("plugin API " + std::to_string(rheo::kApiVersion)), std::string::npos) << r.output;
   for (const char* command : {"--help", "run --help", "check --help", "plugins --help", "bench fluid --help"}) {
     r = run(command);
     EXPECT_EQ(r.code, 0) << command << "\n" << r.output;

@@ -1,5 +1,5 @@
 // Test fixture: a plugin library built with RHEO_API_VERSION=999 (see tests/CMakeLists.txt), so
-// the host must refuse it with "expected 1, found 999".
+// the host must refuse it with "expected <RHEO_API_VERSION>, found 999".
 #include <rheo/plugin.hpp>
 
 namespace {
