@@ -224,6 +224,13 @@ std::optional<Diagnostic> non_ascii_outside_strings(std::string_view text, const
   enum class State { Normal, Comment, Basic, Literal, MultiBasic, MultiLiteral } state = State::Normal;
   std::uint32_t line = 1, column = 1;
   bool after_continuation = false;  // in a """string""", inside the whitespace after a line-ending '\'
+  // A quote opens a string only where TOML can start one; in a malformed `x = 0"...` the parser
+  // reads a number, not a string, and met a non-ASCII character after it through the same
+  // function (found by tests/fuzz). `last`: the last character outside strings, blanks skipped.
+  char last = '\n';
+  auto string_may_start = [&] {
+    return last == '\n' || last == '=' || last == '[' || last == ',' || last == '{' || last == '.';
+  };
   for (std::size_t i = 0; i < text.size(); ++i) {
     const char c = text[i];
     const bool ascii = static_cast<unsigned char>(c) < 0x80;
@@ -235,20 +242,22 @@ std::optional<Diagnostic> non_ascii_outside_strings(std::string_view text, const
     switch (state) {
       case State::Normal:
         if (c == '#') state = State::Comment;
+        else if ((c == '"' || c == '\'') && !string_may_start()) last = c;  // not a string to TOML either
         else if (starts("\"\"\"")) state = State::MultiBasic, i += 2, column += 2;
         else if (starts("'''")) state = State::MultiLiteral, i += 2, column += 2;
         else if (c == '"') state = State::Basic;
         else if (c == '\'') state = State::Literal;
+        else if (c != ' ' && c != '\t' && c != '\r') last = c;
         break;
       case State::Comment:
-        if (c == '\n') state = State::Normal;
+        if (c == '\n') state = State::Normal, last = '\n';
         break;
       case State::Basic:
         if (c == '\\' && i + 1 < text.size() && text[i + 1] != '\n') ++i, ++column;
-        else if (c == '"' || c == '\n') state = State::Normal;
+        else if (c == '"' || c == '\n') state = State::Normal, last = c;
         break;
       case State::Literal:
-        if (c == '\'' || c == '\n') state = State::Normal;
+        if (c == '\'' || c == '\n') state = State::Normal, last = c;
         break;
       case State::MultiBasic:
         if (after_continuation && c != ' ' && c != '\t' && c != '\n' && c != '\r') after_continuation = false;
@@ -258,11 +267,11 @@ std::optional<Diagnostic> non_ascii_outside_strings(std::string_view text, const
           if (j < text.size() && text[j] == '\n') after_continuation = true;
           else if (i + 1 < text.size()) ++i, ++column;  // an escape: skip the escaped character
         } else if (starts("\"\"\"")) {
-          state = State::Normal, i += 2, column += 2;
+          state = State::Normal, last = '"', i += 2, column += 2;
         }
         break;
       case State::MultiLiteral:
-        if (starts("'''")) state = State::Normal, i += 2, column += 2;
+        if (starts("'''")) state = State::Normal, last = '\'', i += 2, column += 2;
         break;
     }
     if (text[i] == '\n') ++line, column = 1;
