@@ -229,7 +229,7 @@ std::optional<Diagnostic> non_ascii_outside_strings(std::string_view text, const
   // function (found by tests/fuzz). `last`: the last character outside strings, blanks skipped.
   char last = '\n';
   auto string_may_start = [&] {
-    return last == '\n' || last == '=' || last == '[' || last == ',' || last == '{' || last == '.';
+    return last == '\n' || last == '=' || last == '[' || last == ',' || last == '{';  // not '.': `0."""` (fuzz)
   };
   for (std::size_t i = 0; i < text.size(); ++i) {
     const char c = text[i];
