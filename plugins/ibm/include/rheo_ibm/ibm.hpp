@@ -15,13 +15,14 @@
 
 namespace rheo::ibm {
 
-enum class Kernel { Peskin4, Roma3 };
+enum class Kernel { Peskin4, Roma3, Hat2 };
 
-// 1-D kernel weights phi(r) (lattice units). Both satisfy sum phi = 1 and sum r phi = 0 on the
+// 1-D kernel weights phi(r) (lattice units). All satisfy sum phi = 1 and sum r phi = 0 on the
 // lattice for every offset, so spreading preserves total force and moment.
 double peskin4(double r);
 double roma3(double r);
-inline int kernel_support(Kernel k) { return k == Kernel::Peskin4 ? 4 : 3; }
+double hat2(double r);  // linear hat, support |r| < 1 (delta.hpp)
+inline int kernel_support(Kernel k) { return k == Kernel::Peskin4 ? 4 : k == Kernel::Hat2 ? 2 : 3; }
 
 Schema ibm_schema();
 void register_ibm_plugins(Registry& r);
