@@ -14,11 +14,16 @@ namespace rheo::ibm {
 
 double peskin4(double r) { return delta::peskin4(r); }
 double roma3(double r) { return delta::roma3(r); }
+double hat2(double r) { return delta::hat2(r); }
 
 namespace {
 
 
-inline int base_cell(Kernel k, double X) { return k == Kernel::Peskin4 ? int(std::floor(X)) : int(std::floor(X + 0.5)); }
+int kind_of(Kernel k) { return k == Kernel::Peskin4 ? delta::kPeskin4 : k == Kernel::Hat2 ? delta::kHat2 : delta::kRoma3; }
+
+// Slab key of a marker: its stencil's second cell (floor(X) for Peskin's kernel, round(X) for
+// Roma's, as before the hat was added: same slabs, same summation order).
+inline int base_cell(Kernel k, double X) { return delta::stencil(kind_of(k), X).first + 1; }
 
 int team(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
@@ -30,7 +35,7 @@ void interpolate(Kernel k, const GridShape& g, const float* field, std::size_t s
   for (std::ptrdiff_t mi = 0; mi < std::ptrdiff_t(n); ++mi) {
     const std::size_t m = std::size_t(mi);
     double acc[3] = {0, 0, 0};
-    delta::for_each_stencil_cell(k == Kernel::Peskin4, g.nx, g.ny, g.nz, X[m], Y[m], Z[m], [&](unsigned long long idx, double w) {
+    delta::for_each_stencil_cell(kind_of(k), g.nx, g.ny, g.nz, X[m], Y[m], Z[m], [&](unsigned long long idx, double w) {
       for (int d = 0; d < components; ++d) acc[d] += w * double(field[std::size_t(d) * stride + idx]);
     });
     for (int d = 0; d < components; ++d) out[d][m] = acc[d];
@@ -79,7 +84,7 @@ void spread(Kernel k, const GridShape& g, float* field, std::size_t stride, int 
         const double scale = weight ? weight[m] : 1.0;
         double v[3];
         for (int d = 0; d < components; ++d) v[d] = values[d][m] * scale;
-        delta::for_each_stencil_cell(k == Kernel::Peskin4, g.nx, g.ny, g.nz, X[m], Y[m], Z[m], [&](unsigned long long idx, double w) {
+        delta::for_each_stencil_cell(kind_of(k), g.nx, g.ny, g.nz, X[m], Y[m], Z[m], [&](unsigned long long idx, double w) {
           for (int d = 0; d < components; ++d) field[std::size_t(d) * stride + idx] += float(w * v[d]);
         });
       }
@@ -95,7 +100,9 @@ void Markers::resize(std::size_t n) {
 
 Schema ibm_schema() {
   Schema s;
-  s.string("kernel", "peskin4", "discrete delta kernel: Peskin's 4-point or Roma's 3-point").choices({"peskin4", "roma3"});
+  s.string("kernel", "peskin4",
+           "discrete delta kernel: Peskin's 4-point, Roma's 3-point or the 2-point linear hat (host fields only, for now)")
+      .choices({"peskin4", "roma3", "hat2"});
   s.integer("iterations", "1", 1, "direct-forcing passes per step (more than 1: multi-direct forcing)").range(1, 50);
   s.boolean("normalize", true,
             "divide each marker's forcing by its kernel overlap with all markers (needed when markers are denser than the lattice)");
@@ -117,7 +124,8 @@ Schema ibm_schema() {
 }
 
 Ibm::Ibm(const Config& config, const Context& context) {
-  kernel_ = config.get<std::string>("kernel") == "roma3" ? Kernel::Roma3 : Kernel::Peskin4;
+  const std::string kernel = config.get<std::string>("kernel");
+  kernel_ = kernel == "roma3" ? Kernel::Roma3 : kernel == "hat2" ? Kernel::Hat2 : Kernel::Peskin4;
   iterations_ = config.get<int>("iterations");
   normalize_ = config.get<bool>("normalize");
   thickness_ = config.get<double>("thickness");
@@ -129,6 +137,10 @@ Ibm::Ibm(const Config& config, const Context& context) {
 }
 
 void Ibm::attach(FluidSolver& fluid, std::span<Body* const> bodies) {
+  // The CUDA kernels take the kernel as `bool peskin` (Peskin 4 or Roma 3): the hat would run as
+  // Roma's kernel there. Refused until ibm_cuda.cu passes delta.hpp's kernel id.
+  if (kernel_ == Kernel::Hat2 && fluid.velocity().space == MemorySpace::Device)
+    throw Error("ibm: kernel = \"hat2\" runs on host fields only (lbm_cpu); on lbm_cuda choose peskin4 or roma3");
   fluid_ = &fluid;
   prev_us_.clear();
   bodies_.assign(bodies.begin(), bodies.end());

@@ -1,6 +1,6 @@
 // The GPU's split of a marker's delta stencil over 16 threads (ibm_cuda.cu): lane (b, c) =
 // (lane % 4, lane / 4) visits the stencil's x-row at y offset b, z offset c (4 cells for Peskin's
-// kernel, 3 for Roma's; lanes past the support visit nothing), with exactly the weights of
+// kernel, 3 for Roma's, 2 for the hat; lanes past the support visit nothing), with exactly the weights of
 // delta::for_each_stencil_cell. Host and device (tests check the 16 lanes cover the stencil).
 #pragma once
 
@@ -11,15 +11,15 @@ namespace rheo::ibm::delta {
 inline constexpr int kStencilLanes = 16;
 
 template <class Visit>
-RHEO_IBM_HD inline void for_lane_cells(bool peskin, int nx, int ny, int nz, double X, double Y, double Z, int lane, Visit&& visit) {
-  const int support = peskin ? 4 : 3;
+RHEO_IBM_HD inline void for_lane_cells(int kind, int nx, int ny, int nz, double X, double Y, double Z, int lane, Visit&& visit) {
+  const int support = support_of(kind);
   const int b = lane & 3, c = lane >> 2;
   if (b >= support || c >= support) return;
-  const Stencil1 sy = stencil(peskin, Y), sz = stencil(peskin, Z);
+  const Stencil1 sy = stencil(kind, Y), sz = stencil(kind, Z);
   const int y = sy.first + b, z = sz.first + c;
   if (y < 0 || y >= ny || z < 0 || z >= nz) return;
   const double wyz = sy.w[b] * sz.w[c];
-  const Stencil1 sx = stencil(peskin, X);
+  const Stencil1 sx = stencil(kind, X);
   const unsigned long long row = (unsigned long long)nx * ((unsigned long long)y + (unsigned long long)ny * (unsigned long long)z);
   for (int a = 0; a < support; ++a) {
     const int x = sx.first + a;

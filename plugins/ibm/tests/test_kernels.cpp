@@ -31,6 +31,38 @@ TEST(Kernels, PartitionOfUnityAndFirstMoment) {
   EXPECT_EQ(roma3(1.5), 0.0);
 }
 
+TEST(Kernels, LinearHatMomentConditionsAndSupport) {
+  // The 2-point hat phi(r) = 1 - |r| satisfies the zeroth and first moment conditions exactly for
+  // any offset (a linear interpolant reproduces constants and linear functions); 1e-14 is rounding.
+  // It does not satisfy Peskin's constant square sum: sum phi^2 = 1 - 2 a (1 - a) for fractional
+  // offset a, 1 at a cell and 1/2 midway (this is why the overlap normalisation matters for it).
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(-10.0, 10.0);
+  for (int trial = 0; trial < 1000; ++trial) {
+    const double X = u(rng);
+    double s = 0, m = 0, sq = 0;
+    int nonzero = 0;
+    for (int i = int(std::floor(X)) - 3; i <= int(std::floor(X)) + 3; ++i) {
+      const double w = hat2(X - i);
+      s += w;
+      m += (X - i) * w;
+      sq += w * w;
+      nonzero += w > 0.0;
+    }
+    const double a = X - std::floor(X);
+    EXPECT_NEAR(s, 1.0, 1e-14);
+    EXPECT_NEAR(m, 0.0, 1e-14);
+    EXPECT_NEAR(sq, 1.0 - 2.0 * a * (1.0 - a), 1e-14);
+    EXPECT_LE(nonzero, 2);  // support: two cells per axis
+    EXPECT_GE(hat2(X - std::floor(X)), 0.0);
+  }
+  EXPECT_EQ(hat2(1.0), 0.0);
+  EXPECT_EQ(hat2(-1.0), 0.0);
+  EXPECT_EQ(hat2(0.0), 1.0);
+  EXPECT_DOUBLE_EQ(hat2(0.25), 0.75);
+  EXPECT_EQ(kernel_support(Kernel::Hat2), 2);
+}
+
 namespace {
 struct Field {
   GridShape g{24, 20, 16};
@@ -59,7 +91,7 @@ TEST(Kernels, InterpolationIsExactForLinearFields) {
     Y[i] = u(rng);
     Z[i] = u(rng);
   }
-  for (Kernel k : {Kernel::Peskin4, Kernel::Roma3}) {
+  for (Kernel k : {Kernel::Peskin4, Kernel::Roma3, Kernel::Hat2}) {
     double* out[3] = {a.data(), b.data(), c.data()};
     interpolate(k, f.g, f.data.data(), f.cells(), 3, X.data(), Y.data(), Z.data(), n, out);
     for (std::size_t i = 0; i < n; ++i) {
@@ -87,25 +119,28 @@ TEST(Kernels, SpreadingConservesForceAndMomentAndIsThreadIndependent) {
     w[i] = 0.5 + 0.5 * v(rng);
   }
   const double* vals[3] = {fx.data(), fy.data(), fz.data()};
-  std::vector<float> one(3 * f.cells(), 0.0f), two(3 * f.cells(), 0.0f);
-  spread(Kernel::Peskin4, f.g, one.data(), f.cells(), 3, X.data(), Y.data(), Z.data(), n, vals, w.data(), 1);
-  spread(Kernel::Peskin4, f.g, two.data(), f.cells(), 3, X.data(), Y.data(), Z.data(), n, vals, w.data(), 2);
-  EXPECT_EQ(one, two);  // bitwise: the summation order does not depend on the thread count
-  double total[3] = {0, 0, 0}, expect[3] = {0, 0, 0}, moment = 0, expect_moment = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    expect[0] += w[i] * fx[i];
-    expect[1] += w[i] * fy[i];
-    expect[2] += w[i] * fz[i];
-    expect_moment += w[i] * (X[i] * fy[i] - Y[i] * fx[i]);
+  for (Kernel k : {Kernel::Peskin4, Kernel::Roma3, Kernel::Hat2}) {
+    SCOPED_TRACE(kernel_support(k));
+    std::vector<float> one(3 * f.cells(), 0.0f), two(3 * f.cells(), 0.0f);
+    spread(k, f.g, one.data(), f.cells(), 3, X.data(), Y.data(), Z.data(), n, vals, w.data(), 1);
+    spread(k, f.g, two.data(), f.cells(), 3, X.data(), Y.data(), Z.data(), n, vals, w.data(), 2);
+    EXPECT_EQ(one, two);  // bitwise: the summation order does not depend on the thread count
+    double total[3] = {0, 0, 0}, expect[3] = {0, 0, 0}, moment = 0, expect_moment = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      expect[0] += w[i] * fx[i];
+      expect[1] += w[i] * fy[i];
+      expect[2] += w[i] * fz[i];
+      expect_moment += w[i] * (X[i] * fy[i] - Y[i] * fx[i]);
+    }
+    for (int z = 0; z < f.g.nz; ++z)
+      for (int y = 0; y < f.g.ny; ++y)
+        for (int x = 0; x < f.g.nx; ++x) {
+          const std::size_t i = f.index(x, y, z);
+          for (int d = 0; d < 3; ++d) total[d] += one[std::size_t(d) * f.cells() + i];
+          moment += x * double(one[f.cells() + i]) - y * double(one[i]);
+        }
+    // Float32 accumulation of ~3000 values of size ~1 into ~4000 cells: 1e-3 absolute.
+    for (int d = 0; d < 3; ++d) EXPECT_NEAR(total[d], expect[d], 1e-3);
+    EXPECT_NEAR(moment, expect_moment, 1e-2);
   }
-  for (int z = 0; z < f.g.nz; ++z)
-    for (int y = 0; y < f.g.ny; ++y)
-      for (int x = 0; x < f.g.nx; ++x) {
-        const std::size_t i = f.index(x, y, z);
-        for (int d = 0; d < 3; ++d) total[d] += one[std::size_t(d) * f.cells() + i];
-        moment += x * double(one[f.cells() + i]) - y * double(one[i]);
-      }
-  // Float32 accumulation of ~3000 values of size ~1 into ~4000 cells: 1e-3 absolute.
-  for (int d = 0; d < 3; ++d) EXPECT_NEAR(total[d], expect[d], 1e-3);
-  EXPECT_NEAR(moment, expect_moment, 1e-2);
 }

@@ -102,7 +102,7 @@ TEST(Long, SwimmingFineGridRoma3) {
 // SWIM_ROOT (free | fixed | towed | heave), SWIM_HEAVE (m), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
 // SWIM_AMP, SWIM_ITER, SWIM_THICK, SWIM_COUPLING (implicit | explicit), SWIM_VERBOSE (print every N steps),
 // SWIM_COLLISION, SWIM_LES, SWIM_NU, SWIM_CSMAG (fluid keys), SWIM_TWOSTEP (0: one-step prediction), SWIM_PROFILE,
-// SWIM_INSET (fish marker_inset, m), SWIM_KERNEL (peskin4 | roma3).
+// SWIM_INSET (fish marker_inset, m), SWIM_KERNEL (peskin4 | roma3 | hat2).
 TEST(Long, SwimExperiment) {
   auto env = [](const char* k, double d) { const char* v = std::getenv(k); return v ? std::atof(v) : d; };
   auto envs = [](const char* k, const char* d) { const char* v = std::getenv(k); return std::string(v ? v : d); };
