@@ -163,6 +163,8 @@ struct BenchArgs {
   std::vector<std::string> sets;
   std::vector<std::string> plugin_path;
   bool json = false;
+  bool force_field = false;
+  bool fields_every_step = false;
 };
 
 int command_bench_fluid(const BenchArgs& args) {
@@ -225,6 +227,8 @@ int command_bench_fluid(const BenchArgs& args) {
   options.steps = args.steps;
   options.threads = args.threads;
   options.json = args.json;
+  options.force_field = args.force_field;
+  options.fields_every_step = args.fields_every_step;
   StderrLogger log(false);
   return bench_fluid(options, log);
 }
@@ -290,6 +294,9 @@ int main(int argc, char** argv) {
   bench_fluid_cmd->add_option("--threads", bench.threads, "OpenMP threads for CPU backends (0: all cores)")
       ->capture_default_str()->check(CLI::Range(0, 4096));
   bench_fluid_cmd->add_flag("--json", bench.json, "also print one JSON object as the last line");
+  bench_fluid_cmd->add_flag("--force-field", bench.force_field, "the step reads a force field, as in a coupled run");
+  bench_fluid_cmd->add_flag("--fields-every-step", bench.fields_every_step,
+                            "write density and velocity every step, as a coupler needs them");
 
   try {
     app.parse(argc, argv);

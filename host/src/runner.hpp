@@ -27,6 +27,8 @@ struct FluidBenchOptions {
   int steps = 100;
   int threads = 0;  // OpenMP threads for CPU backends (0: all cores, as [run] threads)
   bool json = false;
+  bool force_field = false;        // the step reads a force field, as in a coupled run
+  bool fields_every_step = false;  // density/velocity written every step, as a coupler needs them
 };
 
 // `rheo bench fluid`: MLUPS, bytes per cell, measured copy bandwidth, roofline fraction.

@@ -55,6 +55,10 @@ int bench_fluid(const FluidBenchOptions& options, Logger& log) {
     log.info("bench: " + options.plugin->name + " " + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " x " +
              std::to_string(g.nz) + "; " + fluid->summary());
     fluid->reset(1);
+    // A coupled run asks for the force field (the step then reads it: zero here, which costs the
+    // same bytes as any other value) and for the fields every step; the bench can do the same.
+    if (options.force_field) (void)fluid->force();
+    if (options.fields_every_step) (void)fluid->velocity();
     // Warm-up: first-touch page faults, caches, device clocks.
     const int warmup = std::max(1, std::min(20, options.steps / 5));
     for (int i = 0; i < warmup; ++i) fluid->step();
@@ -78,6 +82,8 @@ int bench_fluid(const FluidBenchOptions& options, Logger& log) {
     std::printf("plugin            %s\n", options.plugin->name.c_str());
     std::printf("cells             %d x %d x %d = %.0f\n", g.nx, g.ny, g.nz, cells);
     for (const auto& [k, v] : extra) std::printf("%-17s %s\n", k.c_str(), v.c_str());
+    std::printf("force field       %s\n", options.force_field ? "read every step" : "off");
+    std::printf("fields            %s\n", options.fields_every_step ? "every step" : "on demand");
     std::printf("threads           %d\n", ctx.threads);
     std::printf("steps             %d (after %d warm-up)\n", options.steps, warmup);
     std::printf("time              %.4f s (%.3f ms/step)\n", seconds, 1e3 * seconds / options.steps);
@@ -91,7 +97,8 @@ int bench_fluid(const FluidBenchOptions& options, Logger& log) {
         << g.nz << "],\"cell_count\":" << json_number(cells) << ",\"steps\":" << options.steps << ",\"threads\":" << ctx.threads
         << ",\"seconds\":" << json_number(seconds) << ",\"mlups\":" << json_number(mlups)
         << ",\"bytes_per_cell\":" << json_number(info.bytes_per_cell) << ",\"copy_gbps\":" << json_number(info.copy_gbps)
-        << ",\"roofline_fraction\":" << json_number(roofline);
+        << ",\"roofline_fraction\":" << json_number(roofline) << ",\"force_field\":" << (options.force_field ? "true" : "false")
+        << ",\"fields_every_step\":" << (options.fields_every_step ? "true" : "false");
       for (const auto& [k, v] : extra) j << ',' << json_string(k) << ':' << json_string(v);
       j << '}';
       std::printf("%s\n", j.str().c_str());

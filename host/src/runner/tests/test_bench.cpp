@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -60,6 +61,51 @@ TEST(BenchFluid, ReportsMlupsAndRooflineAsJsonLastLine) {
               1e-5 * json_field(last, "roofline_fraction"));
   // Reset once, warm-up (min(20, steps / 5) = 10) and the 50 timed steps.
   EXPECT_EQ(std::count(calls.begin(), calls.end(), "fluid.step"), 60);
+}
+
+// --force-field / --fields-every-step: the bench asks the fluid for its force field and its
+// fields before timing (what makes a backend read the force and write the fields every step, as in
+// a coupled run) and says so in the JSON; without them it asks for neither.
+class FieldsProbe : public BenchFluid {
+ public:
+  explicit FieldsProbe(testing::CallLog& log) : BenchFluid(log), log_(log) {}
+  FieldView force() override { log_.push_back("fluid.force"); return {}; }
+  FieldView velocity() override { log_.push_back("fluid.velocity"); return {}; }
+
+ private:
+  testing::CallLog& log_;
+};
+
+TEST(BenchFluid, ForceFieldAndFieldsEveryStepAreRequestedAndReported) {
+  static testing::CallLog calls;
+  PluginInfo info{"fake_fluid", "", Schema{}, FactoryOf<FluidSolver>([](const Config&, const Context&) {
+                    return std::make_unique<FieldsProbe>(calls);
+                  }),
+                  {}};
+  QuietLogger log;
+  for (const bool on : {false, true}) {
+    FluidBenchOptions o;
+    o.plugin = &info;
+    o.steps = 5;
+    o.json = true;
+    o.force_field = on;
+    o.fields_every_step = on;
+    calls.clear();
+    ::testing::internal::CaptureStdout();
+    ASSERT_EQ(bench_fluid(o, log), 0);
+    const std::string out = ::testing::internal::GetCapturedStdout();
+    EXPECT_EQ(std::count(calls.begin(), calls.end(), "fluid.force"), on ? 1 : 0);
+    EXPECT_EQ(std::count(calls.begin(), calls.end(), "fluid.velocity"), on ? 1 : 0);
+    // Asked for before the first (warm-up) step, after the reset (which may clear the field).
+    if (on) {
+      const auto force_at = std::find(calls.begin(), calls.end(), "fluid.force");
+      EXPECT_LT(std::find(calls.begin(), calls.end(), "fluid.reset"), force_at);
+      EXPECT_LT(force_at, std::find(calls.begin(), calls.end(), "fluid.step"));
+    }
+    const std::string flag = on ? "true" : "false";
+    EXPECT_NE(out.find("\"force_field\":" + flag), std::string::npos) << out;
+    EXPECT_NE(out.find("\"fields_every_step\":" + flag), std::string::npos) << out;
+  }
 }
 
 }  // namespace
