@@ -50,9 +50,18 @@ if [[ -z "${SKIP_HOST:-}" ]]; then
   rheo="$build/host/rheo"
   [[ -x "$rheo" ]] || rheo=$(find "$build" -maxdepth 3 -name rheo -type f -perm -u+x | head -1)
   if [[ -n "$rheo" ]]; then
-    for c in 256,256,256 200,200,50; do
-      timeout 60 "$rheo" bench fluid --plugin lbm_cuda --cells $c --steps "$steps" --json 2>&1 | tail -1
-    done > "$logs/rheo_bench.jsonl"
+    # Issue 4's table through the host's own bench: D3Q19 FP32 LES at 256^3 and the paper's grid,
+    # each without and with the force field; FP16 storage; D3Q27 (each line: MLUPS, copy GB/s).
+    {
+      for c in 256,256,256 200,200,50; do
+        for force in "" --force-field; do
+          timeout 60 "$rheo" bench fluid --plugin lbm_cuda --cells $c --steps "$steps" $force --json 2>&1 | tail -1
+        done
+      done
+      timeout 60 "$rheo" bench fluid --plugin lbm_cuda --cells 200,200,50 --steps "$steps" --force-field --fields-every-step --json 2>&1 | tail -1
+      timeout 60 "$rheo" bench fluid --plugin lbm_cuda --cells 256,256,256 --steps "$steps" --set 'precision="fp16"' --json 2>&1 | tail -1
+      timeout 60 "$rheo" bench fluid --plugin lbm_cuda --cells 256,256,256 --steps "$steps" --set 'velocity_set="D3Q27"' --json 2>&1 | tail -1
+    } > "$logs/rheo_bench.jsonl"
     cat "$logs/rheo_bench.jsonl"
   fi
   save
