@@ -14,6 +14,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
 #include <span>
 #include <string>
 #include <vector>
@@ -46,16 +48,19 @@ struct Dims {
   std::size_t stride;
 };
 
+// delta.hpp's kernel id: 0 Roma 3-point, 1 Peskin 4-point, 2 the linear hat.
+int device_kind(Kernel k) { return k == Kernel::Peskin4 ? 1 : k == Kernel::Roma3 ? 0 : 2; }
+
 // Sum over the stencil of w * field[c] for the components of `field` (comps <= 3).
-__device__ inline void gather(bool peskin, const Dims& g, const float* field, int comps, double X, double Y, double Z, double* out) {
+__device__ inline void gather(int kind, const Dims& g, const float* field, int comps, double X, double Y, double Z, double* out) {
   for (int d = 0; d < comps; ++d) out[d] = 0.0;
-  delta::for_each_stencil_cell(peskin, g.nx, g.ny, g.nz, X, Y, Z, [&](unsigned long long idx, double w) {
+  delta::for_each_stencil_cell(kind, g.nx, g.ny, g.nz, X, Y, Z, [&](unsigned long long idx, double w) {
     for (int d = 0; d < comps; ++d) out[d] += w * double(field[std::size_t(d) * g.stride + idx]);
   });
 }
 
-__device__ inline void scatter(bool peskin, const Dims& g, float* field, int comps, double X, double Y, double Z, const double* v) {
-  delta::for_each_stencil_cell(peskin, g.nx, g.ny, g.nz, X, Y, Z, [&](unsigned long long idx, double w) {
+__device__ inline void scatter(int kind, const Dims& g, float* field, int comps, double X, double Y, double Z, const double* v) {
+  delta::for_each_stencil_cell(kind, g.nx, g.ny, g.nz, X, Y, Z, [&](unsigned long long idx, double w) {
     for (int d = 0; d < comps; ++d) atomicAdd(&field[std::size_t(d) * g.stride + idx], float(w * v[d]));
   });
 }
@@ -82,29 +87,29 @@ __global__ void two_step_kernel(MarkerPtrs m, double* prev, std::size_t n, bool 
   m.ws[i] = two_step(m.ws[i], &prev[2 * n + i], first);
 }
 
-__global__ void predict_kernel(bool peskin, Dims g, const float* u, const float* f, MarkerPtrs m, std::size_t n) {
+__global__ void predict_kernel(int kind, Dims g, const float* u, const float* f, MarkerPtrs m, std::size_t n) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   double a[3], b[3];
-  gather(peskin, g, u, 3, m.X[i], m.Y[i], m.Z[i], a);
-  gather(peskin, g, f, 3, m.X[i], m.Y[i], m.Z[i], b);
+  gather(kind, g, u, 3, m.X[i], m.Y[i], m.Z[i], a);
+  gather(kind, g, f, 3, m.X[i], m.Y[i], m.Z[i], b);
   m.us[i] = a[0] + 0.5 * b[0];
   m.vs[i] = a[1] + 0.5 * b[1];
   m.ws[i] = a[2] + 0.5 * b[2];
 }
 
-__global__ void spread_volume_kernel(bool peskin, Dims g, float* scratch, MarkerPtrs m, std::size_t n) {
+__global__ void spread_volume_kernel(int kind, Dims g, float* scratch, MarkerPtrs m, std::size_t n) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   const double v[1] = {m.dV[i]};
-  scatter(peskin, g, scratch, 1, m.X[i], m.Y[i], m.Z[i], v);
+  scatter(kind, g, scratch, 1, m.X[i], m.Y[i], m.Z[i], v);
 }
 
-__global__ void overlap_kernel(bool peskin, Dims g, const float* scratch, MarkerPtrs m, std::size_t n, bool normalize) {
+__global__ void overlap_kernel(int kind, Dims g, const float* scratch, MarkerPtrs m, std::size_t n, bool normalize) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   double s = 1.0;
-  if (normalize) gather(peskin, g, scratch, 1, m.X[i], m.Y[i], m.Z[i], &s);
+  if (normalize) gather(kind, g, scratch, 1, m.X[i], m.Y[i], m.Z[i], &s);
   m.S[i] = s;
 }
 
@@ -112,7 +117,7 @@ __global__ void overlap_kernel(bool peskin, Dims g, const float* scratch, Marker
 // increment times dV goes to t* and is spread by scatter_kernel (a separate launch: no thread may
 // read the field while others add to it).
 // `frozen` (may be null): markers of implicitly coupled bodies, solved for the first pass alone.
-__global__ void force_kernel(bool peskin, Dims g, const float* f, MarkerPtrs m, std::size_t n, bool first, double beta,
+__global__ void force_kernel(int kind, Dims g, const float* f, MarkerPtrs m, std::size_t n, bool first, double beta,
                              const unsigned char* frozen) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
@@ -121,7 +126,7 @@ __global__ void force_kernel(bool peskin, Dims g, const float* f, MarkerPtrs m, 
     return;
   }
   double c[3] = {0, 0, 0};
-  if (!first) gather(peskin, g, f, 3, m.X[i], m.Y[i], m.Z[i], c);
+  if (!first) gather(kind, g, f, 3, m.X[i], m.Y[i], m.Z[i], c);
   const double s = (m.S[i] > 1e-12 ? m.S[i] : 1.0) / beta;
   const double dF[3] = {(m.U[i] - (m.us[i] + c[0])) / s, (m.V[i] - (m.vs[i] + c[1])) / s, (m.W[i] - (m.ws[i] + c[2])) / s};
   if (first) {
@@ -138,16 +143,16 @@ __global__ void force_kernel(bool peskin, Dims g, const float* f, MarkerPtrs m, 
   m.tz[i] = dF[2] * m.dV[i];
 }
 
-__global__ void scatter_kernel(bool peskin, Dims g, float* f, MarkerPtrs m, std::size_t n) {
+__global__ void scatter_kernel(int kind, Dims g, float* f, MarkerPtrs m, std::size_t n) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   const double v[3] = {m.tx[i], m.ty[i], m.tz[i]};
-  scatter(peskin, g, f, 3, m.X[i], m.Y[i], m.Z[i], v);
+  scatter(kind, g, f, 3, m.X[i], m.Y[i], m.Z[i], v);
 }
 
 // Free-body relaxation: scale F by the body's fraction (on the host-uploaded per-marker factor in
 // tx), then spread the scaled force into a cleared field.
-__global__ void respread_kernel(bool peskin, Dims g, float* f, MarkerPtrs m, std::size_t n) {
+__global__ void respread_kernel(int kind, Dims g, float* f, MarkerPtrs m, std::size_t n) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   const double k = m.tx[i];
@@ -155,14 +160,14 @@ __global__ void respread_kernel(bool peskin, Dims g, float* f, MarkerPtrs m, std
   m.Fy[i] *= k;
   m.Fz[i] *= k;
   const double v[3] = {m.Fx[i] * m.dV[i], m.Fy[i] * m.dV[i], m.Fz[i] * m.dV[i]};
-  scatter(peskin, g, f, 3, m.X[i], m.Y[i], m.Z[i], v);
+  scatter(kind, g, f, 3, m.X[i], m.Y[i], m.Z[i], v);
 }
 
-__global__ void slip_kernel(bool peskin, Dims g, const float* f, MarkerPtrs m, std::size_t n) {
+__global__ void slip_kernel(int kind, Dims g, const float* f, MarkerPtrs m, std::size_t n) {
   const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   double c[3];
-  gather(peskin, g, f, 3, m.X[i], m.Y[i], m.Z[i], c);
+  gather(kind, g, f, 3, m.X[i], m.Y[i], m.Z[i], c);
   const double ex = m.U[i] - (m.us[i] + c[0]), ey = m.V[i] - (m.vs[i] + c[1]), ez = m.W[i] - (m.ws[i] + c[2]);
   m.ty[i] = ex * ex + ey * ey + ez * ez;
 }
@@ -241,10 +246,14 @@ __device__ inline void finish_blocks(const double* partial, int count, double* o
 // lane / 4) takes the stencil's row of 4 (3) x cells at y offset b, z offset c, with the same
 // weights as delta::for_each_stencil_cell; the lanes' sums meet in a fixed butterfly (every lane
 // gets the same bits). 16 x more threads than markers keep the GPU's latency hidden.
+// `kind` is delta.hpp's kernel id (0 Roma 3-point, 1 Peskin 4-point, 2 the hat: device_kind).
 constexpr int kLanes = delta::kStencilLanes;
+constexpr int kLaneThreads = 256;                     // lane kernels: 16 markers per block
+constexpr int kLaneMarkers = kLaneThreads / kLanes;
+__host__ __device__ inline int support_of_kind(int kind) { return kind == 1 ? 4 : kind == 2 ? 2 : 3; }
 template <class Visit>
-__device__ inline void for_lane_cells(bool peskin, const Dims& g, double X, double Y, double Z, int lane, Visit&& visit) {
-  delta::for_lane_cells(peskin, g.nx, g.ny, g.nz, X, Y, Z, lane, visit);
+__device__ inline void for_lane_cells(int kind, const Dims& g, double X, double Y, double Z, int lane, Visit&& visit) {
+  delta::for_lane_cells(kind, g.nx, g.ny, g.nz, X, Y, Z, lane, visit);
 }
 __device__ inline double lane_sum(double v) {
   for (int o = kLanes / 2; o > 0; o >>= 1) v += __shfl_xor_sync(0xffffffffu, v, o, kLanes);
@@ -257,9 +266,101 @@ __device__ inline void marker_lane(std::size_t& i, int& lane) {
   lane = int(t % kLanes);
 }
 
+// Block tiles for spreading (session 4). ~100 markers per cell face on the paper's grid: every
+// cell near the fish receives ~1000 float atomics per field per step from 64-cell stencils, all on
+// ~1000 addresses. With the rig sorted in space (Morton order at upload: skinning keeps
+// neighbours together), a block's 16 markers cover a box of ~5^3 cells: each box cell sums the
+// block's contributions in double, in marker order, and adds them with one atomic (~1/10 of the
+// atomics; the order of the blocks' atomics still varies). Blocks whose box is larger than
+// kTileMaxCells (markers far apart) spread lane by lane as before.
+constexpr long long kTileMaxCells = 8 * kLaneThreads;
+struct TileMarker {
+  int first[3];
+  double w[3][4];
+  double v[3];
+};
+struct Tile {
+  TileMarker mk[kLaneMarkers];
+  int lo[3], hi[3];
+};
+
+// Lane 0 of each marker puts its stencil (and `comps` values) in the tile; returns the number of
+// cells of the block's box (clipped to the grid), or -1 when it is larger than kTileMaxCells.
+// Every thread of the block must call it (barriers).
+__device__ inline long long tile_load(int kind, const Dims& g, Tile& t, bool active, double X, double Y, double Z, const double* v,
+                                      int comps) {
+  const int lane = int(threadIdx.x) % kLanes, local = int(threadIdx.x) / kLanes;
+  __syncthreads();  // earlier readers of the tile are done
+  if (threadIdx.x < 3) {
+    t.lo[threadIdx.x] = 0x7fffffff;
+    t.hi[threadIdx.x] = -0x7fffffff;
+  }
+  __syncthreads();
+  if (lane == 0) {
+    TileMarker& k = t.mk[local];
+    if (active) {
+      const double P[3] = {X, Y, Z};
+      const int n[3] = {g.nx, g.ny, g.nz};
+      const int support = support_of_kind(kind);
+      for (int a = 0; a < 3; ++a) {
+        const delta::Stencil1 s = delta::stencil(kind, P[a]);
+        k.first[a] = s.first;
+        for (int j = 0; j < 4; ++j) k.w[a][j] = s.w[j];
+        atomicMin(&t.lo[a], max(s.first, 0));
+        atomicMax(&t.hi[a], min(s.first + support - 1, n[a] - 1));
+      }
+      for (int d = 0; d < comps; ++d) k.v[d] = v[d];
+    } else {
+      k.first[0] = k.first[1] = k.first[2] = -(1 << 28);  // matches no cell
+    }
+  }
+  __syncthreads();
+  const long long bx = (long long)t.hi[0] - t.lo[0] + 1, by = (long long)t.hi[1] - t.lo[1] + 1, bz = (long long)t.hi[2] - t.lo[2] + 1;
+  if (bx <= 0 || by <= 0 || bz <= 0) return 0;
+  const long long cells = bx * by * bz;
+  return cells > kTileMaxCells ? -1 : cells;
+}
+
+// Each box cell: the sum over the block's markers (in order) of w * v, one atomic per component.
+template <int C>
+__device__ inline void tile_add(int kind, const Dims& g, const Tile& t, long long cells, float* field) {
+  const int support = support_of_kind(kind);
+  const int bx = t.hi[0] - t.lo[0] + 1, by = t.hi[1] - t.lo[1] + 1;
+  for (long long c = threadIdx.x; c < cells; c += blockDim.x) {
+    const int x = t.lo[0] + int(c % bx), y = t.lo[1] + int((c / bx) % by), z = t.lo[2] + int(c / (long long)(bx * by));
+    double acc[C];
+    for (int d = 0; d < C; ++d) acc[d] = 0.0;
+    bool hit = false;
+    for (int m = 0; m < kLaneMarkers; ++m) {
+      const TileMarker& k = t.mk[m];
+      const unsigned a = unsigned(x - k.first[0]), b = unsigned(y - k.first[1]), e = unsigned(z - k.first[2]);
+      if (a >= unsigned(support) || b >= unsigned(support) || e >= unsigned(support)) continue;
+      const double w = k.w[0][a] * (k.w[1][b] * k.w[2][e]);  // as for_lane_cells: wx * (wy * wz)
+      for (int d = 0; d < C; ++d) acc[d] += w * k.v[d];
+      hit = true;
+    }
+    if (!hit) continue;
+    const std::size_t idx = std::size_t(x) + std::size_t(g.nx) * (std::size_t(y) + std::size_t(g.ny) * std::size_t(z));
+    for (int d = 0; d < C; ++d) atomicAdd(&field[std::size_t(d) * g.stride + idx], float(acc[d]));
+  }
+}
+
+// Zero every box cell of `comps` components (the box covers the block's stencils; where no
+// stencil reaches, the field already holds 0: callers clear only fields that hold nothing but
+// this path's spreading).
+__device__ inline void tile_zero(const Dims& g, const Tile& t, long long cells, float* field, int comps) {
+  const int bx = t.hi[0] - t.lo[0] + 1, by = t.hi[1] - t.lo[1] + 1;
+  for (long long c = threadIdx.x; c < cells; c += blockDim.x) {
+    const int x = t.lo[0] + int(c % bx), y = t.lo[1] + int((c / bx) % by), z = t.lo[2] + int(c / (long long)(bx * by));
+    const std::size_t idx = std::size_t(x) + std::size_t(g.nx) * (std::size_t(y) + std::size_t(g.ny) * std::size_t(z));
+    for (int d = 0; d < comps; ++d) field[std::size_t(d) * g.stride + idx] = 0.0f;
+  }
+}
+
 // Positions by skinning, predicted momentum m* = I[u + f/2], the volumes spread for the overlap.
-__global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* u,
-                                   const float* f, float* scratch, int two_step_mode) {  // 0 off, 1 first step, 2 on
+__global__ void rig_predict_kernel(int kind, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* u,
+                                   const float* f, float* scratch, int two_step_mode, bool tile) {  // two_step 0 off, 1 first step, 2 on
+  __shared__ Tile sh;
   std::size_t i;
   int lane;
   marker_lane(i, lane);
@@ -274,7 +375,7 @@ __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, 
     X = (x[0] - sc.origin[0]) / sc.dx;
     Y = (x[1] - sc.origin[1]) / sc.dx;
     Z = (x[2] - sc.origin[2]) / sc.dx;
-    for_lane_cells(peskin, g, X, Y, Z, lane, [&](unsigned long long idx, double w) {
+    for_lane_cells(kind, g, X, Y, Z, lane, [&](unsigned long long idx, double w) {
       for (int d = 0; d < 3; ++d) {
         acc[d] += w * double(u[std::size_t(d) * g.stride + idx]);
         acc[3 + d] += w * double(f[std::size_t(d) * g.stride + idx]);
@@ -282,8 +383,7 @@ __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, 
     });
   }
   for (int j = 0; j < 6; ++j) acc[j] = lane_sum(acc[j]);
-  if (!active) return;
-  if (lane == 0) {
+  if (active && lane == 0) {
     m.Xp[i] = m.X[i];
     m.Yp[i] = m.Y[i];
     m.Zp[i] = m.Z[i];
@@ -300,30 +400,40 @@ __global__ void rig_predict_kernel(bool peskin, Dims g, Frames frames, Rig rig, 
     m.vs[i] = now[1];
     m.ws[i] = now[2];
   }
-  if (scratch) {
-    const double dV = rig.dV[i];
-    for_lane_cells(peskin, g, X, Y, Z, lane, [&](unsigned long long idx, double w) { atomicAdd(&scratch[idx], float(w * dV)); });
+  if (!scratch) return;  // uniform over the grid: no barrier skipped by part of a block
+  const double dV = active ? rig.dV[i] : 0.0;
+  const long long cells = tile ? tile_load(kind, g, sh, active, X, Y, Z, &dV, 1) : -1;
+  if (cells >= 0) {
+    tile_add<1>(kind, g, sh, cells, scratch);
+  } else if (active) {
+    for_lane_cells(kind, g, X, Y, Z, lane, [&](unsigned long long idx, double w) { atomicAdd(&scratch[idx], float(w * dV)); });
   }
 }
 
 // Overlap S = I[spread(dV)] at each marker (1 without normalisation); `f` non-null: the force
 // field is cleared where the last step spread into it (the prediction read it in the kernel
 // before; the field held nothing else: the coupler owns it, rheo::FluidSolver::force).
-__global__ void rig_overlap_kernel(bool peskin, Dims g, RigMarkers m, std::size_t n, const float* scratch, float* f) {
+__global__ void rig_overlap_kernel(int kind, Dims g, RigMarkers m, std::size_t n, const float* scratch, float* f, bool tile) {
+  __shared__ Tile sh;
   std::size_t i;
   int lane;
   marker_lane(i, lane);
   const bool active = i < n;
   double s = 0;
   if (active && scratch)
-    for_lane_cells(peskin, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) { s += w * double(scratch[idx]); });
+    for_lane_cells(kind, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) { s += w * double(scratch[idx]); });
   s = lane_sum(s);
-  if (!active) return;
-  if (lane == 0) m.S[i] = scratch ? s : 1.0;
-  if (f)
-    for_lane_cells(peskin, g, m.Xp[i], m.Yp[i], m.Zp[i], lane, [&](unsigned long long idx, double) {
+  if (active && lane == 0) m.S[i] = scratch ? s : 1.0;
+  if (!f) return;  // uniform over the grid
+  const double Xp = active ? m.Xp[i] : 0.0, Yp = active ? m.Yp[i] : 0.0, Zp = active ? m.Zp[i] : 0.0;
+  const long long cells = tile ? tile_load(kind, g, sh, active, Xp, Yp, Zp, nullptr, 0) : -1;
+  if (cells >= 0) {
+    tile_zero(g, sh, cells, f, 3);
+  } else if (active) {
+    for_lane_cells(kind, g, Xp, Yp, Zp, lane, [&](unsigned long long idx, double) {
       for (int d = 0; d < 3; ++d) f[std::size_t(d) * g.stride + idx] = 0.0f;
     });
+  }
 }
 
 // Attached fluid mass mu = relaxation rho dx^3 dV / S with velocity u*, reduced per link
@@ -353,45 +463,58 @@ __global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales s
 }
 
 // Targets U_i by skinning the end-of-step frames, F = relaxation (U - m*) / S, spread F dV; the
-// overlap grid is cleared where this marker wrote it (its reads finished in an earlier kernel).
-__global__ void rig_force_kernel(bool peskin, Dims g, Frames end, Rig rig, RigMarkers m, Scales sc, float* f, float* scratch) {
+// overlap grid is cleared where this step spread into it (its reads finished in an earlier kernel).
+__global__ void rig_force_kernel(int kind, Dims g, Frames end, Rig rig, RigMarkers m, Scales sc, float* f, float* scratch, bool tile) {
+  __shared__ Tile sh;
   std::size_t i;
   int lane;
   marker_lane(i, lane);
-  if (i >= rig.n) return;  // no shuffles below
-  double u[3] = {0, 0, 0};
-  for (int s = 0; s < 2; ++s) {
-    const int k = rig.link[2 * i + s];
-    if (k >= 0) skinning::add_point(&end.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], rig.weight[2 * i + s], nullptr, u);
+  const bool active = i < rig.n;
+  double X = 0, Y = 0, Z = 0, v[3] = {0, 0, 0};
+  if (active) {
+    double u[3] = {0, 0, 0};
+    for (int s = 0; s < 2; ++s) {
+      const int k = rig.link[2 * i + s];
+      if (k >= 0) skinning::add_point(&end.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * s], rig.weight[2 * i + s], nullptr, u);
+    }
+    const double U[3] = {u[0] / sc.vs, u[1] / sc.vs, u[2] / sc.vs};
+    const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
+    const double F[3] = {sc.relaxation * (U[0] - m.us[i]) / s, sc.relaxation * (U[1] - m.vs[i]) / s, sc.relaxation * (U[2] - m.ws[i]) / s};
+    if (lane == 0) {
+      m.U[i] = U[0];
+      m.V[i] = U[1];
+      m.W[i] = U[2];
+      m.Fx[i] = F[0];
+      m.Fy[i] = F[1];
+      m.Fz[i] = F[2];
+    }
+    const double dV = rig.dV[i];
+    for (int d = 0; d < 3; ++d) v[d] = F[d] * dV;
+    X = m.X[i];
+    Y = m.Y[i];
+    Z = m.Z[i];
   }
-  const double U[3] = {u[0] / sc.vs, u[1] / sc.vs, u[2] / sc.vs};
-  const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
-  const double F[3] = {sc.relaxation * (U[0] - m.us[i]) / s, sc.relaxation * (U[1] - m.vs[i]) / s, sc.relaxation * (U[2] - m.ws[i]) / s};
-  if (lane == 0) {
-    m.U[i] = U[0];
-    m.V[i] = U[1];
-    m.W[i] = U[2];
-    m.Fx[i] = F[0];
-    m.Fy[i] = F[1];
-    m.Fz[i] = F[2];
+  const long long cells = tile ? tile_load(kind, g, sh, active, X, Y, Z, v, 3) : -1;
+  if (cells >= 0) {
+    tile_add<3>(kind, g, sh, cells, f);
+    if (scratch) tile_zero(g, sh, cells, scratch, 1);
+  } else if (active) {
+    for_lane_cells(kind, g, X, Y, Z, lane, [&](unsigned long long idx, double w) {
+      for (int d = 0; d < 3; ++d) atomicAdd(&f[std::size_t(d) * g.stride + idx], float(w * v[d]));
+      if (scratch) scratch[idx] = 0.0f;
+    });
   }
-  const double dV = rig.dV[i];
-  const double v[3] = {F[0] * dV, F[1] * dV, F[2] * dV};
-  for_lane_cells(peskin, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) {
-    for (int d = 0; d < 3; ++d) atomicAdd(&f[std::size_t(d) * g.stride + idx], float(w * v[d]));
-    if (scratch) scratch[idx] = 0.0f;
-  });
 }
 
 // Slip after forcing, |U - (m* + I[f])|^2 (lattice units), per marker.
-__global__ void rig_slip_kernel(bool peskin, Dims g, RigMarkers m, std::size_t n, const float* f) {
+__global__ void rig_slip_kernel(int kind, Dims g, RigMarkers m, std::size_t n, const float* f) {
   std::size_t i;
   int lane;
   marker_lane(i, lane);
   const bool active = i < n;
   double c[3] = {0, 0, 0};
   if (active)
-    for_lane_cells(peskin, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) {
+    for_lane_cells(kind, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) {
       for (int d = 0; d < 3; ++d) c[d] += w * double(f[std::size_t(d) * g.stride + idx]);
     });
   for (int d = 0; d < 3; ++d) c[d] = lane_sum(c[d]);
@@ -489,7 +612,7 @@ struct Ibm::Device {
   // The last step's slip and wrench reductions, launched only when asked for (finish_device_step):
   // nothing in a run reads an implicit body's wrenches, only diagnostics do.
   struct PendingSums {
-    bool peskin = true;
+    int kind = 1;
     Dims g{};
     Rig rig{};
     RigMarkers m{};
@@ -499,9 +622,40 @@ struct Ibm::Device {
     unsigned lane_blocks = 0, blocks = 0;
     cudaStream_t stream = nullptr;
   } sums;
+  // Benchmark switches, read once from the environment when the device part is made (the cost
+  // benchmark compares them in one run; defaults are the production path):
+  // RHEO_IBM_SPREAD=atomic: every stencil cell its own atomic (session 3) instead of block tiles;
+  // RHEO_IBM_SORT=0: the rig in the body's marker order instead of Morton order;
+  // RHEO_IBM_PROFILE=1: CUDA events around each kernel and host clocks around each phase, per
+  // step, into diagnostics() as profile.* (microseconds; adds a wait at the end of each exchange).
+  bool tile = true, sort = true, profile = false;
+  enum Ev { kBegin, kPredicted, kOverlapped, kAttached, kSolved, kForced, kSlipBegin, kSlipped, kReduced, kEvents };
+  cudaEvent_t ev[kEvents] = {};
+  Device() {
+    const char* spread = std::getenv("RHEO_IBM_SPREAD");
+    const char* order = std::getenv("RHEO_IBM_SORT");
+    const char* prof = std::getenv("RHEO_IBM_PROFILE");
+    tile = !(spread && std::string(spread) == "atomic");
+    sort = !(order && std::string(order) == "0");
+    profile = prof && std::string(prof) == "1";
+    if (profile)
+      for (cudaEvent_t& e : ev) check(cudaEventCreate(&e), "cudaEventCreate");
+  }
+  Device(const Device&) = delete;
+  Device& operator=(const Device&) = delete;
+  float elapsed_us(Ev a, Ev b) const {
+    float ms = 0;
+    check(cudaEventElapsedTime(&ms, ev[a], ev[b]), "cudaEventElapsedTime");
+    return 1e3f * ms;
+  }
+  void record(Ev e, cudaStream_t stream) {
+    if (profile) check(cudaEventRecord(ev[e], stream), "cudaEventRecord");
+  }
   ~Device() {
     if (pinned) cudaFreeHost(pinned);
     if (mapped) cudaFreeHost(mapped);
+    for (cudaEvent_t e : ev)
+      if (e) cudaEventDestroy(e);
   }
 };
 
@@ -535,7 +689,25 @@ bool Ibm::exchange_device_rig() {
       const Body::SkinningRig rig = b->skinning_rig();
       const MarkerView mv = b->markers();
       if (mv.count != rig.count) throw Error("ibm: a body's skinning rig and markers differ in count");
-      for (std::size_t i = 0; i < rig.count; ++i) {
+      // Device order of the markers: Morton order of their lattice cells now (skinning keeps
+      // neighbours together), so that a block's markers share stencil cells (tile spreading).
+      std::vector<std::size_t> order(rig.count);
+      for (std::size_t i = 0; i < rig.count; ++i) order[i] = i;
+      if (dev.sort) {
+        std::vector<std::uint64_t> key(rig.count);
+        for (std::size_t i = 0; i < rig.count; ++i) {
+          const double x[3] = {mv.x[i], mv.y[i], mv.z[i]};
+          std::uint64_t k = 0;
+          for (int d = 0; d < 3; ++d) {
+            const double cell = std::floor((x[d] - grid.origin[d]) / grid.dx) + 1024.0;  // off-grid markers still order
+            const std::uint64_t c = std::uint64_t(std::clamp(cell, 0.0, double((1 << 20) - 1)));
+            for (int bit = 0; bit < 20; ++bit) k |= ((c >> bit) & 1u) << (3 * bit + d);
+          }
+          key[i] = k;
+        }
+        std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t c) { return key[a] < key[c]; });
+      }
+      for (std::size_t i : order) {
         for (int s = 0; s < 2; ++s) {
           const std::int32_t k = rig.link[2 * i + std::size_t(s)];
           if (k >= std::int32_t(b->num_links())) throw Error("ibm: a body's skinning rig names a link it does not have");
@@ -597,7 +769,7 @@ bool Ibm::exchange_device_rig() {
   if (dev.last_path != 1) prev_us_.clear();
   const std::size_t n = dev.rig_n;
   const int links = dev.rig_links;
-  const bool peskin = kernel_ == Kernel::Peskin4;
+  const int kind = device_kind(kernel_);
   const Dims g{grid.nx, grid.ny, grid.nz, grid.cells()};
   const Rig rig{dev.rig_offset.p, dev.rig_link.p, dev.rig_weight.p, dev.rig_dV.p, n, links};
   double* st = dev.rig_state.p;
@@ -614,7 +786,7 @@ bool Ibm::exchange_device_rig() {
   sc.to_newton = grid.force_density_scale() * grid.dx * grid.dx * grid.dx;
   // Reductions: one marker per thread, at most 64 blocks (the last block sums their partials).
   const unsigned blocks = std::min(64u, unsigned((n + kRigThreads - 1) / kRigThreads));
-  const unsigned lane_blocks = unsigned((n * kLanes + kRigThreads - 1) / kRigThreads);  // kLanes threads per marker
+  const unsigned lane_blocks = unsigned((n * kLanes + kLaneThreads - 1) / kLaneThreads);  // kLanes threads per marker
   const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
   double* attach_partial = dev.partial.p;
   double* wrench_partial = dev.partial.p + std::size_t(blocks) * per_block;
@@ -627,8 +799,11 @@ bool Ibm::exchange_device_rig() {
                                               bodies_[b]->num_links() * skinning::kFrameDoubles));
   const FieldView u = fluid_->velocity();
   FieldView f = fluid_->force();
-  rig_predict_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.start, rig, m, sc, u.data, f.data, scratch,
-                                                               two_step_mode(n));
+  const auto t_launch = std::chrono::steady_clock::now();
+  dev.record(Device::kBegin, stream);
+  rig_predict_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, dev.start, rig, m, sc, u.data, f.data, scratch,
+                                                                two_step_mode(n), dev.tile);
+  dev.record(Device::kPredicted, stream);
   // The force field holds only what this path spread last step (same field, nothing since): the
   // overlap kernel clears those cells (~1000 x fewer writes than the whole field); else all of it.
   const bool selective_clear = dev.force_clean && dev.force_field == f.data;
@@ -637,9 +812,12 @@ bool Ibm::exchange_device_rig() {
     fluid_->clear_force();
     f = fluid_->force();
   }
-  rig_overlap_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, m, n, scratch, selective_clear ? f.data : nullptr);
+  rig_overlap_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, m, n, scratch, selective_clear ? f.data : nullptr, dev.tile);
+  dev.record(Device::kOverlapped, stream);
   rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p);
+  dev.record(Device::kAttached, stream);
   check(cudaGetLastError(), "launch");
+  const auto t_wait = std::chrono::steady_clock::now();
   check(cudaStreamSynchronize(stream), "synchronize (attached fluid)");
 
   // The bodies' coupled step from the per-link sums (host, a few links), end frames as the targets.
@@ -652,11 +830,31 @@ bool Ibm::exchange_device_rig() {
     bodies_[b]->solve_coupled_step_reduced(grid.dt, std::span<const double>(attached + first * skinning::kAttachedDoubles, nl * skinning::kAttachedDoubles),
                                            std::span<double>(dev.end.f + first * skinning::kFrameDoubles, nl * skinning::kFrameDoubles));
   }
-  diagnostics_["coupled_solve_ms"] = 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_solve).count();
+  const auto t_solved = std::chrono::steady_clock::now();
+  diagnostics_["coupled_solve_ms"] = 1e3 * std::chrono::duration<double>(t_solved - t_solve).count();
 
-  rig_force_kernel<<<lane_blocks, kRigThreads, 0, stream>>>(peskin, g, dev.end, rig, m, sc, f.data, scratch);
+  dev.record(Device::kSolved, stream);
+  rig_force_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, dev.end, rig, m, sc, f.data, scratch, dev.tile);
+  dev.record(Device::kForced, stream);
   check(cudaGetLastError(), "launch");
-  dev.sums = Device::PendingSums{peskin, g, rig, m, sc, f.data, wrench_partial, lane_blocks, blocks, stream};
+  if (dev.profile) {
+    // GPU time per kernel (events), the GPU's idle time between the attached-fluid sums and the
+    // forcing (host wake-up + body solve + launch), host time per phase. Waits for the forcing.
+    const auto t_forced = std::chrono::steady_clock::now();
+    check(cudaEventSynchronize(dev.ev[Device::kForced]), "cudaEventSynchronize");
+    const auto us = [](auto a, auto b) { return 1e6 * std::chrono::duration<double>(b - a).count(); };
+    diagnostics_["profile.gpu_predict_us"] = dev.elapsed_us(Device::kBegin, Device::kPredicted);
+    diagnostics_["profile.gpu_overlap_us"] = dev.elapsed_us(Device::kPredicted, Device::kOverlapped);
+    diagnostics_["profile.gpu_attach_us"] = dev.elapsed_us(Device::kOverlapped, Device::kAttached);
+    diagnostics_["profile.gpu_idle_for_solve_us"] = dev.elapsed_us(Device::kAttached, Device::kSolved);
+    diagnostics_["profile.gpu_force_us"] = dev.elapsed_us(Device::kSolved, Device::kForced);
+    diagnostics_["profile.gpu_first_to_last_us"] = dev.elapsed_us(Device::kBegin, Device::kForced);
+    diagnostics_["profile.host_launch3_us"] = us(t_launch, t_wait);
+    diagnostics_["profile.host_wait_us"] = us(t_wait, t_solve);
+    diagnostics_["profile.host_solve_us"] = us(t_solve, t_solved);
+    diagnostics_["profile.host_launch_force_us"] = us(t_solved, t_forced);
+  }
+  dev.sums = Device::PendingSums{kind, g, rig, m, sc, f.data, wrench_partial, lane_blocks, blocks, stream};
   dev.force_clean = true;
   dev.force_field = f.data;
   dev.pending_step = fluid_->steps_done();
@@ -672,11 +870,20 @@ void Ibm::finish_device_step_impl() const {
   // The step's marker state, start frames and force field are still in place until the next
   // exchange (the fluid step keeps the force field).
   const Device::PendingSums& sums = dev.sums;
-  rig_slip_kernel<<<sums.lane_blocks, kRigThreads, 0, sums.stream>>>(sums.peskin, sums.g, sums.m, sums.rig.n, sums.f);
+  const auto t_begin = std::chrono::steady_clock::now();
+  dev.record(Device::kSlipBegin, sums.stream);
+  rig_slip_kernel<<<sums.lane_blocks, kLaneThreads, 0, sums.stream>>>(sums.kind, sums.g, sums.m, sums.rig.n, sums.f);
+  dev.record(Device::kSlipped, sums.stream);
   rig_wrench_kernel<<<sums.blocks, kRigThreads, 0, sums.stream>>>(dev.start, sums.rig, sums.m, sums.sc, sums.partial, dev.mapped_device + 512,
                                                                   dev.tickets.p + 1);
+  dev.record(Device::kReduced, sums.stream);
   check(cudaGetLastError(), "launch");
   check(cudaStreamSynchronize(sums.stream), "synchronize (wrenches)");
+  if (dev.profile) {
+    diagnostics_["profile.gpu_slip_us"] = dev.elapsed_us(Device::kSlipBegin, Device::kSlipped);
+    diagnostics_["profile.gpu_wrench_us"] = dev.elapsed_us(Device::kSlipped, Device::kReduced);
+    diagnostics_["profile.host_sums_us"] = 1e6 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_begin).count();
+  }
   const std::size_t n = dev.rig_n;
   const int links = dev.rig_links;
   const double* wrench = dev.mapped + 512;  // links x 6 + 3
@@ -742,7 +949,7 @@ void Ibm::exchange_device_markers() {
   const std::size_t n = m_.size();
   const std::size_t cells = grid.cells();
   cudaStream_t stream = static_cast<cudaStream_t>(fluid_->stream());
-  const bool peskin = kernel_ == Kernel::Peskin4;
+  const int kind = device_kind(kernel_);
   const Dims g{grid.nx, grid.ny, grid.nz, cells};
   if (n == 0) return;
   dev.markers.ensure(17 * n);
@@ -763,7 +970,7 @@ void Ibm::exchange_device_markers() {
   const unsigned blocks = unsigned((n + threads - 1) / threads);
   const FieldView u = fluid_->velocity();
   FieldView f = fluid_->force();
-  predict_kernel<<<blocks, threads, 0, stream>>>(peskin, g, u.data, f.data, m, n);
+  predict_kernel<<<blocks, threads, 0, stream>>>(kind, g, u.data, f.data, m, n);
   if (const int mode = two_step_mode(n)) {
     dev.prev.ensure(3 * n);
     two_step_kernel<<<blocks, threads, 0, stream>>>(m, dev.prev.p, n, mode == 1);
@@ -773,9 +980,9 @@ void Ibm::exchange_device_markers() {
   if (normalize_) {
     dev.scratch.ensure(cells);
     check(cudaMemsetAsync(dev.scratch.p, 0, cells * sizeof(float), stream), "clear scratch");
-    spread_volume_kernel<<<blocks, threads, 0, stream>>>(peskin, g, dev.scratch.p, m, n);
+    spread_volume_kernel<<<blocks, threads, 0, stream>>>(kind, g, dev.scratch.p, m, n);
   }
-  overlap_kernel<<<blocks, threads, 0, stream>>>(peskin, g, dev.scratch.p, m, n, normalize_);
+  overlap_kernel<<<blocks, threads, 0, stream>>>(kind, g, dev.scratch.p, m, n, normalize_);
   const bool any_implicit = std::any_of(implicit_.begin(), implicit_.end(), [](bool b) { return b; });
   const unsigned char* frozen = nullptr;
   if (any_implicit) {
@@ -800,8 +1007,8 @@ void Ibm::exchange_device_markers() {
     check(cudaStreamSynchronize(stream), "synchronize");  // the pinned staging is reused below
   }
   for (int it = 0; it < iterations_; ++it) {
-    force_kernel<<<blocks, threads, 0, stream>>>(peskin, g, f.data, m, n, it == 0, relaxation_, frozen);
-    scatter_kernel<<<blocks, threads, 0, stream>>>(peskin, g, f.data, m, n);
+    force_kernel<<<blocks, threads, 0, stream>>>(kind, g, f.data, m, n, it == 0, relaxation_, frozen);
+    scatter_kernel<<<blocks, threads, 0, stream>>>(kind, g, f.data, m, n);
   }
   check(cudaGetLastError(), "launch");
 
@@ -815,9 +1022,9 @@ void Ibm::exchange_device_markers() {
     check(cudaMemcpyAsync(m.tx, dev.pinned + 14 * n, n * sizeof(double), cudaMemcpyHostToDevice, stream), "upload fractions");
     fluid_->clear_force();
     f = fluid_->force();
-    respread_kernel<<<blocks, threads, 0, stream>>>(peskin, g, f.data, m, n);
+    respread_kernel<<<blocks, threads, 0, stream>>>(kind, g, f.data, m, n);
   }
-  slip_kernel<<<blocks, threads, 0, stream>>>(peskin, g, f.data, m, n);
+  slip_kernel<<<blocks, threads, 0, stream>>>(kind, g, f.data, m, n);
   check(cudaGetLastError(), "launch");
   // Marker forces (for the wrenches) and squared slips back to the host.
   check(cudaMemcpyAsync(dev.pinned + 11 * n, m.Fx, 3 * n * sizeof(double), cudaMemcpyDeviceToHost, stream), "download F");

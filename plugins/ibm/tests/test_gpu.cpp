@@ -69,6 +69,19 @@ TEST(Gpu, SwimmingPapersGrid) {
 }
 
 namespace {
+// Sets an environment variable for a scope (the coupler's benchmark switches, ibm_cuda.cu
+// Ibm::Device: read when its device part is made, i.e. at the first exchange).
+struct ScopedEnv {
+  std::string name;
+  ScopedEnv(const char* n, const char* value) : name(n) {
+    if (value) setenv(n, value, 1);
+    else unsetenv(n);
+  }
+  ~ScopedEnv() { unsetenv(name.c_str()); }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+};
+
 // A fish in a 0.2 m/s flow on the paper's spacing (dx 2 cm, dt 4 ms) with alternating joint
 // torques, `steps` steps; the markers on the device (rig) or per marker (host skinning).
 struct FishRun {
@@ -113,7 +126,27 @@ TEST(Gpu, DeviceMarkersMatchPerMarkerAndHostPaths) {
   const int steps = 100;
   const FishRun rig = run_fish(Backend::Cuda, true, steps), per_marker = run_fish(Backend::Cuda, false, steps),
                 host = run_fish(Backend::Cpu, true, steps);
+  FishRun atomic;
+  {
+    const ScopedEnv spread("RHEO_IBM_SPREAD", "atomic"), order("RHEO_IBM_SORT", "0");
+    atomic = run_fish(Backend::Cuda, true, steps);
+  }
   EXPECT_TRUE(rig.rig_active) << "the fish should take the markers-on-device path";
+  EXPECT_TRUE(atomic.rig_active);
+  {
+    // Block-tile spreading in Morton order (default) against one atomic per stencil cell in the
+    // body's marker order (session 3): the same sums in another order, float rounding apart (same
+    // bounds as below).
+    const double dq = (rig.q - atomic.q).cwiseAbs().maxCoeff(), dv = (rig.v - atomic.v).cwiseAbs().maxCoeff();
+    const double v_scale = std::max(0.05, rig.v.cwiseAbs().maxCoeff());
+    std::printf("device markers, tiles vs atomics after %d steps: |dq| %.3g, |dv| %.3g (v scale %.3g), force x %.6g vs %.6g, slip %.5g vs %.5g m/s\n",
+                steps, dq, dv, v_scale, rig.diagnostics.at("force_x"), atomic.diagnostics.at("force_x"), rig.diagnostics.at("slip_rms"),
+                atomic.diagnostics.at("slip_rms"));
+    EXPECT_LT(dq, 1e-4);
+    EXPECT_LT(dv, 1e-4 * v_scale);
+    EXPECT_NEAR(rig.diagnostics.at("overlap_min"), atomic.diagnostics.at("overlap_min"), 1e-5 * atomic.diagnostics.at("overlap_min"));
+    EXPECT_NEAR(rig.diagnostics.at("slip_rms"), atomic.diagnostics.at("slip_rms"), 1e-3 * atomic.diagnostics.at("slip_rms") + 1e-6);
+  }
   EXPECT_FALSE(per_marker.rig_active);
   const double v_scale = std::max(0.05, rig.v.cwiseAbs().maxCoeff()), f_scale = std::max(
       {1e-4, std::abs(host.diagnostics.at("force_x")), std::abs(host.diagnostics.at("force_y"))});
@@ -140,74 +173,122 @@ TEST(Gpu, DeviceMarkersMatchPerMarkerAndHostPaths) {
 }
 
 // Cost per simulation step at the paper's resolution: fluid step alone, then markers + exchange +
-// body step, for the markers-on-device path and (for comparison) the per-marker path. A benchmark,
-// not a timed test: it prints the percentage against the target of issue 5 (coupling + body <= 15%
-// of the fluid step; docs/PERFORMANCE.md `## coupling`) and asserts only that the fish took the
-// markers-on-device path.
+// body step, for the markers-on-device path (default: block-tile spreading, Morton order), its
+// session-3 form (one atomic per stencil cell, body order), the same atomics in Morton order, and
+// the per-marker path. A benchmark, not a timed test: it prints the percentage against the target
+// of issue 5 (coupling + body <= 15% of the fluid step; docs/PERFORMANCE.md `## coupling`) and,
+// per variant, a profile (CUDA events per kernel, host clocks per phase: RHEO_IBM_PROFILE);
+// it asserts only that the fish took the markers-on-device path.
+namespace {
+struct CostVariant {
+  const char* name;
+  bool device_markers;
+  const char* spread;  // RHEO_IBM_SPREAD (null: default)
+  const char* sort;    // RHEO_IBM_SORT
+};
+
+struct CostScene {
+  Scene s;
+  fish::FishBody* body = nullptr;
+};
+std::unique_ptr<CostScene> cost_scene(bool device_markers) {
+  auto c = std::make_unique<CostScene>();
+  const int threads = omp_get_max_threads();
+  c->s.fluid = make_fluid({{"cells", std::vector<std::int64_t>{200, 200, 50}}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}},
+                          threads, Backend::Cuda);
+  auto fish = std::make_unique<fish::FishBody>(rheo::test::make_config(fish::fish_body_schema(), "body", {}), Context{});
+  c->body = fish.get();
+  c->s.bodies.push_back(std::move(fish));
+  c->s.coupler = make_coupler({}, threads);
+  c->s.coupler->set_device_markers(device_markers);
+  attach(c->s);
+  c->s.fluid->set_flow(Flow{0, 0.2});
+  c->s.fluid->reset(1);
+  c->body->set_joint_torques(std::vector<double>{0.01, -0.01, 0.01, -0.01});
+  for (int i = 0; i < 50; ++i) c->s.step();
+  c->s.fluid->synchronize();
+  return c;
+}
+}  // namespace
+
 TEST(Gpu, CouplingCostAtPapersResolution) {
   SKIP_WITHOUT_GPU();
-  const int threads = omp_get_max_threads();
-  for (const bool device_markers : {false, true}) {
-    Scene s;
-    s.fluid = make_fluid({{"cells", std::vector<std::int64_t>{200, 200, 50}}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}},
-                         threads, Backend::Cuda);
-    auto fish = std::make_unique<fish::FishBody>(rheo::test::make_config(fish::fish_body_schema(), "body", {}), Context{});
-    fish::FishBody* body = fish.get();
-    s.bodies.push_back(std::move(fish));
-    s.coupler = make_coupler({}, threads);
-    s.coupler->set_device_markers(device_markers);
-    attach(s);
-    s.fluid->set_flow(Flow{0, 0.2});
-    s.fluid->reset(1);
-    body->set_joint_torques(std::vector<double>{0.01, -0.01, 0.01, -0.01});
-    for (int i = 0; i < 50; ++i) s.step();
-    s.fluid->synchronize();
-    using clock = std::chrono::steady_clock;
-    const int n = device_markers ? 500 : 200;
-    double fluid_s = 0, markers_s = 0, exchange_s = 0, body_s = 0, solve_ms = 0;
-    for (int i = 0; i < n; ++i) {
+  const CostVariant variants[] = {{"per-marker path", false, nullptr, nullptr},
+                                  {"markers on the device, atomics, body order (session 3)", true, "atomic", "0"},
+                                  {"markers on the device, atomics, Morton order", true, "atomic", "1"},
+                                  {"markers on the device, block tiles, Morton order (default)", true, nullptr, nullptr}};
+  using clock = std::chrono::steady_clock;
+  for (const CostVariant& var : variants) {
+    const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort);
+    {
+      auto c = cost_scene(var.device_markers);
+      Scene& s = c->s;
+      fish::FishBody* body = c->body;
+      const int n = var.device_markers ? 500 : 200;
+      double fluid_s = 0, markers_s = 0, exchange_s = 0, body_s = 0, solve_ms = 0;
+      for (int i = 0; i < n; ++i) {
+        auto t0 = clock::now();
+        body->update_markers();
+        auto t1 = clock::now();
+        s.coupler->exchange();
+        s.fluid->synchronize();
+        // The wrenches and diagnostics complete (the device path reads them on demand): counted.
+        const auto d = s.coupler->diagnostics();
+        auto t2 = clock::now();
+        s.fluid->step();
+        s.fluid->synchronize();
+        auto t3 = clock::now();
+        body->step(0.004);
+        auto t4 = clock::now();
+        markers_s += std::chrono::duration<double>(t1 - t0).count();
+        exchange_s += std::chrono::duration<double>(t2 - t1).count();
+        fluid_s += std::chrono::duration<double>(t3 - t2).count();
+        body_s += std::chrono::duration<double>(t4 - t3).count();
+        if (d.count("coupled_solve_ms")) solve_ms += d.at("coupled_solve_ms");
+      }
+      const double ratio = (markers_s + exchange_s + body_s) / fluid_s;
+      std::printf("per step at 200x200x50, 10000 markers, %s: fluid %.4f ms, markers %.4f ms, exchange %.4f ms (of it the body's coupled "
+                  "solve %.4f ms), body %.4f ms; (coupling + body) / fluid = %.1f%%\n",
+                  var.name, 1e3 * fluid_s / n, 1e3 * markers_s / n, 1e3 * exchange_s / n, solve_ms / n, 1e3 * body_s / n, 100 * ratio);
+      // The same steps as the runner takes them (no synchronisation between the parts, no
+      // diagnostics: host/src/runner/environment.cpp): the time a whole coupled step adds to the
+      // fluid step alone, both averaged over n steps.
       auto t0 = clock::now();
-      body->update_markers();
+      for (int i = 0; i < n; ++i) s.step();
+      s.fluid->synchronize();
       auto t1 = clock::now();
-      s.coupler->exchange();
+      for (int i = 0; i < n; ++i) s.fluid->step();
       s.fluid->synchronize();
-      // The wrenches and diagnostics complete (the device path reads them on demand): counted.
-      const auto d = s.coupler->diagnostics();
       auto t2 = clock::now();
-      s.fluid->step();
-      s.fluid->synchronize();
-      auto t3 = clock::now();
-      body->step(0.004);
-      auto t4 = clock::now();
-      markers_s += std::chrono::duration<double>(t1 - t0).count();
-      exchange_s += std::chrono::duration<double>(t2 - t1).count();
-      fluid_s += std::chrono::duration<double>(t3 - t2).count();
-      body_s += std::chrono::duration<double>(t4 - t3).count();
-      if (d.count("coupled_solve_ms")) solve_ms += d.at("coupled_solve_ms");
+      const double full = std::chrono::duration<double>(t1 - t0).count() / n, alone = std::chrono::duration<double>(t2 - t1).count() / n;
+      std::printf("per step, unsynchronised, %s: coupled step %.4f ms, fluid step alone %.4f ms: coupling + body add %.1f%%\n", var.name,
+                  1e3 * full, 1e3 * alone, 100 * (full - alone) / alone);
+      if (var.device_markers) {
+        EXPECT_TRUE(s.coupler->device_markers_active()) << var.name;
+        std::printf("%s: (coupling + body) / fluid = %.1f%% synchronised, %.1f%% unsynchronised; target (issue 5) <= 15%%\n", var.name,
+                    100 * ratio, 100 * (full - alone) / alone);
+      }
     }
-    const double ratio = (markers_s + exchange_s + body_s) / fluid_s;
-    std::printf("per step at 200x200x50, 10000 markers, %s: fluid %.4f ms, markers %.4f ms, exchange %.4f ms (of it the body's coupled "
-                "solve %.4f ms), body %.4f ms; (coupling + body) / fluid = %.1f%%\n",
-                device_markers ? "markers on the device" : "per-marker path", 1e3 * fluid_s / n, 1e3 * markers_s / n, 1e3 * exchange_s / n,
-                solve_ms / n, 1e3 * body_s / n, 100 * ratio);
-    // The same steps as the runner takes them (no synchronisation between the parts): the time a
-    // whole coupled step adds to the fluid step alone, both averaged over n steps.
-    auto t0 = clock::now();
-    for (int i = 0; i < n; ++i) s.step();
-    (void)s.coupler->diagnostics();  // the last step's wrench sums (the device path reduces them on demand)
-    s.fluid->synchronize();
-    auto t1 = clock::now();
-    for (int i = 0; i < n; ++i) s.fluid->step();
-    s.fluid->synchronize();
-    auto t2 = clock::now();
-    const double full = std::chrono::duration<double>(t1 - t0).count() / n, alone = std::chrono::duration<double>(t2 - t1).count() / n;
-    std::printf("per step, unsynchronised, %s: coupled step %.4f ms, fluid step alone %.4f ms: coupling + body add %.1f%%\n",
-                device_markers ? "markers on the device" : "per-marker path", 1e3 * full, 1e3 * alone, 100 * (full - alone) / alone);
-    if (device_markers) {
-      EXPECT_TRUE(s.coupler->device_markers_active());
-      std::printf("markers on the device: (coupling + body) / fluid = %.1f%% synchronised, %.1f%% unsynchronised; target (issue 5) <= 15%%\n",
-                  100 * ratio, 100 * (full - alone) / alone);
+    if (!var.device_markers) continue;
+    // Profile of the same variant (a fresh coupler: the switch is read when its device part is
+    // made): mean per step of each profile.* diagnostic, runner-like steps plus the on-demand sums.
+    const ScopedEnv profile("RHEO_IBM_PROFILE", "1");
+    auto c = cost_scene(true);
+    std::map<std::string, double> sum;
+    const int n = 300;
+    for (int i = 0; i < n; ++i) {
+      c->s.step();
+      for (const auto& [key, value] : c->s.coupler->diagnostics())
+        if (key.rfind("profile.", 0) == 0) sum[key] += value;
     }
+    c->s.fluid->synchronize();
+    std::string line;
+    for (const auto& [key, value] : sum) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, " %s %.1f", key.c_str() + 8, value / n);
+      line += buf;
+    }
+    std::printf("profile (us per step, mean of %d), %s:%s\n", n, var.name, line.c_str());
   }
 }
 
