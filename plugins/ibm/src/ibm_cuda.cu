@@ -5,6 +5,7 @@
 #include "rheo_ibm/delta.hpp"
 #include "rheo_ibm/ibm.hpp"
 #include "lane_stencil.hpp"
+#include "tile_spread.hpp"
 
 #include <rheo/errors.hpp>
 #include <rheo/skinning.hpp>
@@ -250,7 +251,6 @@ __device__ inline void finish_blocks(const double* partial, int count, double* o
 constexpr int kLanes = delta::kStencilLanes;
 constexpr int kLaneThreads = 256;                     // lane kernels: 16 markers per block
 constexpr int kLaneMarkers = kLaneThreads / kLanes;
-__host__ __device__ inline int support_of_kind(int kind) { return kind == 1 ? 4 : kind == 2 ? 2 : 3; }
 template <class Visit>
 __device__ inline void for_lane_cells(int kind, const Dims& g, double X, double Y, double Z, int lane, Visit&& visit) {
   delta::for_lane_cells(kind, g.nx, g.ny, g.nz, X, Y, Z, lane, visit);
@@ -274,13 +274,8 @@ __device__ inline void marker_lane(std::size_t& i, int& lane) {
 // atomics; the order of the blocks' atomics still varies). Blocks whose box is larger than
 // kTileMaxCells (markers far apart) spread lane by lane as before.
 constexpr long long kTileMaxCells = 8 * kLaneThreads;
-struct TileMarker {
-  int first[3];
-  double w[3][4];
-  double v[3];
-};
 struct Tile {
-  TileMarker mk[kLaneMarkers];
+  tile::Marker mk[kLaneMarkers];
   int lo[3], hi[3];
 };
 
@@ -297,21 +292,18 @@ __device__ inline long long tile_load(int kind, const Dims& g, Tile& t, bool act
   }
   __syncthreads();
   if (lane == 0) {
-    TileMarker& k = t.mk[local];
+    tile::Marker& k = t.mk[local];
     if (active) {
-      const double P[3] = {X, Y, Z};
       const int n[3] = {g.nx, g.ny, g.nz};
-      const int support = support_of_kind(kind);
+      int lo[3], hi[3];
+      tile::load(kind, n, X, Y, Z, k, lo, hi);
       for (int a = 0; a < 3; ++a) {
-        const delta::Stencil1 s = delta::stencil(kind, P[a]);
-        k.first[a] = s.first;
-        for (int j = 0; j < 4; ++j) k.w[a][j] = s.w[j];
-        atomicMin(&t.lo[a], max(s.first, 0));
-        atomicMax(&t.hi[a], min(s.first + support - 1, n[a] - 1));
+        atomicMin(&t.lo[a], lo[a]);
+        atomicMax(&t.hi[a], hi[a]);
       }
       for (int d = 0; d < comps; ++d) k.v[d] = v[d];
     } else {
-      k.first[0] = k.first[1] = k.first[2] = -(1 << 28);  // matches no cell
+      k.first[0] = k.first[1] = k.first[2] = tile::kNowhere;
     }
   }
   __syncthreads();
@@ -324,22 +316,11 @@ __device__ inline long long tile_load(int kind, const Dims& g, Tile& t, bool act
 // Each box cell: the sum over the block's markers (in order) of w * v, one atomic per component.
 template <int C>
 __device__ inline void tile_add(int kind, const Dims& g, const Tile& t, long long cells, float* field) {
-  const int support = support_of_kind(kind);
-  const int bx = t.hi[0] - t.lo[0] + 1, by = t.hi[1] - t.lo[1] + 1;
   for (long long c = threadIdx.x; c < cells; c += blockDim.x) {
-    const int x = t.lo[0] + int(c % bx), y = t.lo[1] + int((c / bx) % by), z = t.lo[2] + int(c / (long long)(bx * by));
+    int x, y, z;
+    tile::box_cell(t.lo, t.hi, c, x, y, z);
     double acc[C];
-    for (int d = 0; d < C; ++d) acc[d] = 0.0;
-    bool hit = false;
-    for (int m = 0; m < kLaneMarkers; ++m) {
-      const TileMarker& k = t.mk[m];
-      const unsigned a = unsigned(x - k.first[0]), b = unsigned(y - k.first[1]), e = unsigned(z - k.first[2]);
-      if (a >= unsigned(support) || b >= unsigned(support) || e >= unsigned(support)) continue;
-      const double w = k.w[0][a] * (k.w[1][b] * k.w[2][e]);  // as for_lane_cells: wx * (wy * wz)
-      for (int d = 0; d < C; ++d) acc[d] += w * k.v[d];
-      hit = true;
-    }
-    if (!hit) continue;
+    if (!tile::cell_sum<C>(kind, t.mk, kLaneMarkers, x, y, z, acc)) continue;
     const std::size_t idx = std::size_t(x) + std::size_t(g.nx) * (std::size_t(y) + std::size_t(g.ny) * std::size_t(z));
     for (int d = 0; d < C; ++d) atomicAdd(&field[std::size_t(d) * g.stride + idx], float(acc[d]));
   }
@@ -349,9 +330,9 @@ __device__ inline void tile_add(int kind, const Dims& g, const Tile& t, long lon
 // stencil reaches, the field already holds 0: callers clear only fields that hold nothing but
 // this path's spreading).
 __device__ inline void tile_zero(const Dims& g, const Tile& t, long long cells, float* field, int comps) {
-  const int bx = t.hi[0] - t.lo[0] + 1, by = t.hi[1] - t.lo[1] + 1;
   for (long long c = threadIdx.x; c < cells; c += blockDim.x) {
-    const int x = t.lo[0] + int(c % bx), y = t.lo[1] + int((c / bx) % by), z = t.lo[2] + int(c / (long long)(bx * by));
+    int x, y, z;
+    tile::box_cell(t.lo, t.hi, c, x, y, z);
     const std::size_t idx = std::size_t(x) + std::size_t(g.nx) * (std::size_t(y) + std::size_t(g.ny) * std::size_t(z));
     for (int d = 0; d < comps; ++d) field[std::size_t(d) * g.stride + idx] = 0.0f;
   }

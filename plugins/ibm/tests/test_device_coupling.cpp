@@ -7,12 +7,14 @@
 #include <rheo/skinning.hpp>
 
 #include "../src/lane_stencil.hpp"
+#include "../src/tile_spread.hpp"
 
 #include "../../fish_body/tests/test_config.hpp"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -245,5 +247,54 @@ TEST(DeviceCouplingHost, LaneStencilCoversTheStencilExactly) {
         });
       ASSERT_EQ(visits, int(full.size())) << "a cell visited twice";
       ASSERT_EQ(lanes, full) << (peskin ? "peskin4" : "roma3") << " at " << X << ", " << Y << ", " << Z;
+    }
+}
+
+// Block-tile spreading (src/tile_spread.hpp, ibm_cuda.cu's lane kernels): a block's markers, summed
+// per cell of their box in marker order, give exactly (to the bit: the same products added in
+// the same order) what spreading each marker over delta::for_each_stencil_cell gives, on exactly
+// the same cells, for clusters of 16 markers inside the grid and across its edges, and for
+// scattered markers (large boxes).
+TEST(DeviceCouplingHost, TileSpreadingEqualsStencilSpreading) {
+  using namespace rheo::ibm;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> centre(-1.0, 10.0), near(-1.0, 1.0), scattered(-2.0, 11.0), value(-1.0, 1.0);
+  const int n[3] = {9, 8, 7};
+  constexpr int kMarkers = 16;
+  for (const int kind : {1, 0})  // Peskin 4-point, Roma 3-point
+    for (int trial = 0; trial < 300; ++trial) {
+      const bool cluster = trial % 4 != 0;
+      const double c[3] = {centre(rng), centre(rng), centre(rng)};
+      std::vector<tile::Marker> markers(kMarkers);
+      std::map<unsigned long long, std::array<double, 3>> reference, tiled;
+      int lo[3] = {1 << 30, 1 << 30, 1 << 30}, hi[3] = {-(1 << 30), -(1 << 30), -(1 << 30)};
+      for (int k = 0; k < kMarkers; ++k) {
+        const double X = cluster ? c[0] + near(rng) : scattered(rng), Y = cluster ? c[1] + near(rng) : scattered(rng),
+                     Z = cluster ? c[2] + near(rng) : scattered(rng);
+        int l[3], h[3];
+        tile::load(kind, n, X, Y, Z, markers[std::size_t(k)], l, h);
+        for (int a = 0; a < 3; ++a) {
+          lo[a] = std::min(lo[a], l[a]);
+          hi[a] = std::max(hi[a], h[a]);
+        }
+        double* v = markers[std::size_t(k)].v;
+        for (int d = 0; d < 3; ++d) v[d] = value(rng);
+        delta::for_each_stencil_cell(kind, n[0], n[1], n[2], X, Y, Z, [&](unsigned long long idx, double w) {
+          auto it = reference.try_emplace(idx, std::array<double, 3>{0.0, 0.0, 0.0}).first;
+          for (int d = 0; d < 3; ++d) it->second[std::size_t(d)] += w * v[d];
+        });
+      }
+      const long long bx = hi[0] - lo[0] + 1, by = hi[1] - lo[1] + 1, bz = hi[2] - lo[2] + 1;
+      const long long cells = bx > 0 && by > 0 && bz > 0 ? bx * by * bz : 0;
+      for (long long cell = 0; cell < cells; ++cell) {
+        int x, y, z;
+        tile::box_cell(lo, hi, cell, x, y, z);
+        ASSERT_TRUE(x >= 0 && x < n[0] && y >= 0 && y < n[1] && z >= 0 && z < n[2]) << "a box cell outside the grid";
+        double acc[3];
+        if (!tile::cell_sum<3>(kind, markers.data(), kMarkers, x, y, z, acc)) continue;
+        const unsigned long long idx = (unsigned long long)x + (unsigned long long)n[0] * ((unsigned long long)y + (unsigned long long)n[1] * (unsigned long long)z);
+        ASSERT_TRUE(tiled.emplace(idx, std::array<double, 3>{acc[0], acc[1], acc[2]}).second) << "a box cell visited twice";
+      }
+      ASSERT_EQ(tiled, reference) << (kind == 1 ? "peskin4" : "roma3") << ", trial " << trial << (cluster ? " (cluster)" : " (scattered)");
     }
 }

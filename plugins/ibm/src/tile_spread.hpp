@@ -1,0 +1,62 @@
+// Block-tile spreading (ibm_cuda.cu's lane kernels), the arithmetic shared by host and device so
+// that host tests (tests/test_device_coupling.cpp) check it: a block's markers put their 1-D
+// stencils in a tile; every cell of the box the stencils cover sums the markers' contributions in
+// marker order (w = wx * (wy * wz), as delta::for_lane_cells) and is added to the field once.
+// Kernel ids as delta.hpp: 0 Roma 3-point, 1 Peskin 4-point, 2 the linear hat.
+#pragma once
+
+#include "rheo_ibm/delta.hpp"
+
+namespace rheo::ibm::tile {
+
+RHEO_IBM_HD inline int support_of_kind(int kind) { return kind == 1 ? 4 : kind == 2 ? 2 : 3; }
+
+// One marker's stencil along x, y, z and the values it spreads (up to 3 components).
+struct Marker {
+  int first[3];
+  double w[3][4];
+  double v[3];
+};
+inline constexpr int kNowhere = -(1 << 28);  // `first` of an empty slot: matches no cell
+
+// Fills m's stencil for the marker at lattice coordinates (X, Y, Z); lo/hi: the cells it reaches
+// inside an n[0] x n[1] x n[2] grid, per axis (lo > hi on an axis where it reaches none).
+RHEO_IBM_HD inline void load(int kind, const int n[3], double X, double Y, double Z, Marker& m, int lo[3], int hi[3]) {
+  const double P[3] = {X, Y, Z};
+  const int support = support_of_kind(kind);
+  for (int a = 0; a < 3; ++a) {
+    const delta::Stencil1 s = delta::stencil(kind, P[a]);
+    m.first[a] = s.first;
+    for (int j = 0; j < 4; ++j) m.w[a][j] = s.w[j];
+    lo[a] = s.first > 0 ? s.first : 0;
+    hi[a] = s.first + support - 1 < n[a] - 1 ? s.first + support - 1 : n[a] - 1;
+  }
+}
+
+// Sum over markers[0..count) of w * v at cell (x, y, z), components 0..C-1; false if no marker's
+// stencil reaches the cell.
+template <int C>
+RHEO_IBM_HD inline bool cell_sum(int kind, const Marker* markers, int count, int x, int y, int z, double* acc) {
+  const int support = support_of_kind(kind);
+  for (int d = 0; d < C; ++d) acc[d] = 0.0;
+  bool hit = false;
+  for (int k = 0; k < count; ++k) {
+    const Marker& m = markers[k];
+    const unsigned a = unsigned(x - m.first[0]), b = unsigned(y - m.first[1]), e = unsigned(z - m.first[2]);
+    if (a >= unsigned(support) || b >= unsigned(support) || e >= unsigned(support)) continue;
+    const double w = m.w[0][a] * (m.w[1][b] * m.w[2][e]);
+    for (int d = 0; d < C; ++d) acc[d] += w * m.v[d];
+    hit = true;
+  }
+  return hit;
+}
+
+// Cell c (0 .. box cells) of the box lo..hi, x fastest.
+RHEO_IBM_HD inline void box_cell(const int lo[3], const int hi[3], long long c, int& x, int& y, int& z) {
+  const long long bx = hi[0] - lo[0] + 1, by = hi[1] - lo[1] + 1;
+  x = lo[0] + int(c % bx);
+  y = lo[1] + int((c / bx) % by);
+  z = lo[2] + int(c / (bx * by));
+}
+
+}  // namespace rheo::ibm::tile
