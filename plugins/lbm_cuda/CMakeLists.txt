@@ -9,8 +9,8 @@ if(NOT TARGET rheo_lbm_common)
 endif()
 
 # The step kernels: one generated translation unit per (velocity set, storage, collision, LES),
-# each compiling the 4 (force, layout) x 3 register-budget variants of that model, so a parallel
-# device build spreads over 24 files instead of 4.
+# each compiling the 4 (force, layout) variants of that model at the register budgets the build
+# has, so a parallel device build spreads over 24 files instead of 4.
 set(_step_sources "")
 foreach(_vs D3Q19 D3Q27)
   foreach(_storage fp32 fp16)
@@ -62,9 +62,10 @@ target_compile_options(rheo_lbm_cuda_core PRIVATE
   $<$<COMPILE_LANGUAGE:CUDA>:-Xcompiler=-Wall,-Wextra,-Wno-unknown-pragmas>
   $<$<AND:$<COMPILE_LANGUAGE:CUDA>,$<BOOL:${RHEO_CUDA_VERBOSE}>>:-Xptxas=-v>)
 
-# Every register budget (64, 80, 128) for the benchmark's sweep triples the device build (288
-# kernels: ~36 min on 2 loaded cores); by default only the budget lbm_cuda.cpp uses is built
-# (80 for D3Q19, 128 for D3Q27). gpu_session.sh turns the sweep on.
+# The benchmark's register sweep (kernels.hpp kSweepRegisters: 48..128) builds every budget for
+# the default model (BGK + Smagorinsky: 4 storages/lattices x 4 variants x 7 budgets = 112 step
+# kernels, ~15 s of ptxas each translation unit; the other models keep their default budget). By
+# default only kernels.hpp's default_launch_shape() budgets are built. gpu_session.sh turns it on.
 option(RHEO_CUDA_REGISTER_SWEEP "lbm_cuda: build the step kernels for every register budget (benchmark sweep)" OFF)
 if(RHEO_CUDA_REGISTER_SWEEP)
   target_compile_definitions(rheo_lbm_cuda_core PRIVATE RHEO_CUDA_REGISTER_SWEEP=1)

@@ -2,9 +2,12 @@
 # One GPU-host session: offline build (tools/gpu-build.sh), lbm_cuda's unit and gpu tests, the
 # benchmark table, `rheo bench fluid`, then the coupler's gpu tests (plugins/ibm). The summary goes
 # to stdout; the logs to $OUT/logs.tar.gz (rewritten after every phase, so a run cut short by its
-# time limit still returns what it did). Env: SKIP_HOST, SKIP_IBM, BENCH_STEPS, BENCH_BLOCKS,
-# BENCH_REGS (register budgets of the step kernel, 64/80/128), GPU_TEST_FILTER, IBM_TEST_FILTER, BUILD_DIR,
-# REGISTER_SWEEP (OFF: build only the default register budget, a third of the device code).
+# time limit still returns what it did). Env: SKIP_HOST, SKIP_IBM, SKIP_GPU_TESTS, BENCH_STEPS,
+# BENCH_BLOCKS, BENCH_REGS (register budgets of the step kernel, kernels.hpp kSweepRegisters; 0 =
+# the plugin's default shape), SWEEP_CASES (bench cases the sweep runs), GPU_TEST_FILTER,
+# IBM_TEST_FILTER, BUILD_DIR, REGISTER_SWEEP (OFF: build only the default register budgets).
+# The bench runs twice: every case at the plugin's default launch shape, then the sweep (block x
+# budget) over SWEEP_CASES; per case the best (block, registers) is printed with MLUPS and fraction.
 set -uo pipefail
 out="${OUT:-$PWD/gpu-out}"
 logs="$PWD/gpu-logs"
@@ -33,16 +36,35 @@ save
 
 t="$build/plugins/lbm_cuda/tests"
 timeout 60 "$t/lbm_cuda_unit_tests" > "$logs/unit.log" 2>&1; echo "unit rc=$?"; tail -2 "$logs/unit.log"
-timeout 300 "$t/lbm_cuda_gpu_tests" ${GPU_TEST_FILTER:+--gtest_filter=$GPU_TEST_FILTER} > "$logs/gpu_tests.log" 2>&1
-echo "gpu tests rc=$?"
-grep -E "^\[  (FAILED|PASSED|SKIPPED|     OK) |Failure|Expected|Which is|lattice|L2|rate error|drift|deviation|diverged|fp16|max" "$logs/gpu_tests.log" | head -80
-save
+if [[ -z "${SKIP_GPU_TESTS:-}" ]]; then
+  timeout 300 "$t/lbm_cuda_gpu_tests" ${GPU_TEST_FILTER:+--gtest_filter=$GPU_TEST_FILTER} > "$logs/gpu_tests.log" 2>&1
+  echo "gpu tests rc=$?"
+  grep -E "^\[  (FAILED|PASSED|SKIPPED|     OK) |Failure|Expected|Which is|lattice|L2|rate error|drift|deviation|diverged|fp16|max" "$logs/gpu_tests.log" | head -80
+  save
+fi
 
-timeout 300 "$build/plugins/lbm_cuda/bench/lbm_cuda_bench" --steps "$steps" --blocks "${BENCH_BLOCKS:-128,256,512}" \
-  --regs "${BENCH_REGS:-64,80,128}" \
-  > "$logs/bench.jsonl" 2> "$logs/bench.txt"
-echo "bench rc=$?"; cat "$logs/bench.txt"
+bench="$build/plugins/lbm_cuda/bench/lbm_cuda_bench"
+# 1. Every case at the plugin's default launch shape (what a scene gets).
+timeout 200 "$bench" --steps "$steps" --regs 0 > "$logs/bench_default.jsonl" 2> "$logs/bench_default.txt"
+echo "bench (default shapes) rc=$?"; cat "$logs/bench_default.txt"
 save
+# 2. The sweep: block x register budget over the cases that pick the defaults.
+sweep_cases="${SWEEP_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q27_fp32_les_256 d3q27_fp16_les_256 d3q19_fp32_les_paper d3q19_fp32_les_force_fields_paper d3q19_fp16_les_force_fields_paper}"
+case_args=(); for c in $sweep_cases; do case_args+=(--case "$c"); done
+if [[ -n "${BENCH_REGS:-48,56,64,72,80,96,128}" && "${BENCH_REGS:-x}" != "0" ]]; then
+  timeout 300 "$bench" --steps "$steps" --blocks "${BENCH_BLOCKS:-128,256,512}" \
+    --regs "${BENCH_REGS:-48,56,64,72,80,96,128}" "${case_args[@]}" > "$logs/bench.jsonl" 2> "$logs/bench.txt"
+  echo "bench (sweep) rc=$?"; grep -v "^  " "$logs/bench.txt"
+  echo "best launch shape per case (sweep): case block regs MLUPS fraction | default shape: block regs MLUPS"
+  awk 'NR == FNR { if ($NF == "default") { db[$1] = $2; dr[$1] = $3; dm[$1] = $4 }; next }
+       $2 ~ /^[0-9]+$/ && $4 ~ /^[0-9]+$/ && $NF != "default" {
+         if (!($1 in best) || $4 > best[$1]) { best[$1] = $4; bb[$1] = $2; br[$1] = $3; bf[$1] = $7 }
+         if (!($1 in seen)) { seen[$1] = 1; order[++n] = $1 } }
+       END { for (i = 1; i <= n; ++i) { c = order[i];
+               printf "BEST %-36s %5s %4s %8s %6s | default %5s %4s %8s\n", c, bb[c], br[c], best[c], bf[c], db[c], dr[c], dm[c] } }' \
+      "$logs/bench_default.txt" "$logs/bench.txt"
+  save
+fi
 
 if [[ -z "${SKIP_HOST:-}" ]]; then
   timeout 200 cmake --build "$build" -j "$(nproc)" --target rheo rheo_plugin_lbm_cpu rheo-conformance lbm_cuda_gpu_guard > "$logs/build_host.log" 2>&1 || echo "host build failed (see build_host.log)"

@@ -2,8 +2,10 @@
 // `rheo bench fluid`: warm-up, time N steps to a synchronize, bench_info()), plus launch-shape
 // variants for tuning. One JSON object per case on stdout, a table on stderr.
 //
-//   lbm_cuda_bench [--steps N] [--blocks 128,256,512] [--regs 64,80,128] [--case NAME]...
-// Every (block, register budget) pair the kernels allow is run (512 threads: 128 registers only).
+//   lbm_cuda_bench [--steps N] [--blocks 128,256,512] [--regs 0,48,64,...] [--case NAME]...
+// Every (block, register budget) pair is run that the build has (kernels.hpp: budget_built(),
+// block * registers <= 65536); register budget 0 (the default, with any block list) is the
+// plugin's own default launch shape (default_launch_shape()), run once per case.
 #include "device_info.hpp"
 #include "lbm_cuda.hpp"
 
@@ -64,7 +66,7 @@ std::vector<Case> all_cases() {
 }
 
 double run_case(const Case& c, int steps, unsigned block, unsigned regs, double& copy_gbps, double& bytes_per_cell,
-                StderrLogger* log) {
+                rheo::lbm_cuda::LaunchShape& used, StderrLogger* log) {
   Overrides o = c.overrides;
   o.push_back({"cells", c.cells});
   o.push_back({"max_speed", 0.6});
@@ -73,7 +75,7 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
   ctx.log = log;  // the solver's summary line, once per case
   ctx.quiet = true;
   rheo::lbm_cuda::LbmCuda fluid(config, ctx);
-  fluid.set_launch_shape(block, regs);
+  if (regs != 0) fluid.set_launch_shape(block, regs);
   rheo::Flow flow;
   flow.speed = 0.3;  // the paper's training range; lattice 0.06 at dx 0.02, dt 0.004
   flow.direction = 0.4;
@@ -98,6 +100,7 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
   fluid.synchronize();
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fluid.check_health();
+  used = fluid.launch_shape();
   const rheo::BenchInfo info = fluid.bench_info();
   copy_gbps = info.copy_gbps;
   bytes_per_cell = info.bytes_per_cell;
@@ -109,7 +112,7 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
 int main(int argc, char** argv) {
   int steps = 500;
   std::vector<unsigned> blocks{256};
-  std::vector<unsigned> regs{80};
+  std::vector<unsigned> regs{0};
   std::vector<std::string> only;
   for (int k = 1; k < argc; ++k) {
     const std::string a = argv[k];
@@ -139,26 +142,29 @@ int main(int argc, char** argv) {
       if (!only.empty() && std::find(only.begin(), only.end(), c.name) == only.end()) continue;
       bool first = true;
       for (unsigned r : regs)
-        for (unsigned block : blocks) {
-          if (r != 128 && block > 256) continue;  // the 64/80-register kernels are bounded to 256 threads
+        for (std::size_t b = 0; b < blocks.size(); ++b) {
+          const unsigned block = blocks[b];
+          if (r == 0 && b > 0) continue;              // the default shape: once
+          if (r != 0 && block * r > 65536u) continue;  // one block would not fit a multiprocessor
           double copy = 0, bytes = 0;
           double mlups = 0;
+          rheo::lbm_cuda::LaunchShape used;
           try {
-            mlups = run_case(c, steps, block, r, copy, bytes, first ? &log : nullptr);
+            mlups = run_case(c, steps, block, r, copy, bytes, used, first ? &log : nullptr);
           } catch (const rheo::Error& e) {  // a budget this build does not have
             std::fprintf(stderr, "%-36s %5u %4u skipped: %s\n", c.name.c_str(), block, r, e.what());
             continue;
           }
           first = false;
           const double fraction = mlups * 1e6 * bytes / (copy * 1e9);
-          std::fprintf(stderr, "%-36s %5u %4u %10.0f %8.0f %9.0f %8.3f\n", c.name.c_str(), block, r, mlups, bytes, copy,
-                       fraction);
+          std::fprintf(stderr, "%-36s %5u %4u %10.0f %8.0f %9.0f %8.3f%s\n", c.name.c_str(), used.block,
+                       used.max_registers, mlups, bytes, copy, fraction, r == 0 ? " default" : "");
           std::printf("{\"case\":\"%s\",\"plugin\":\"lbm_cuda\",\"device\":\"%s\",\"cells\":[%lld,%lld,%lld],\"steps\":%d,"
                       "\"block\":%u,\"max_registers\":%u,\"mlups\":%.1f,\"bytes_per_cell\":%.1f,\"copy_gbps\":%.1f,"
-                      "\"roofline_fraction\":%.4f}\n",
+                      "\"roofline_fraction\":%.4f,\"default_shape\":%s}\n",
                       c.name.c_str(), dev.name.c_str(), static_cast<long long>(c.cells[0]),
-                      static_cast<long long>(c.cells[1]), static_cast<long long>(c.cells[2]), steps, block, r, mlups,
-                      bytes, copy, fraction);
+                      static_cast<long long>(c.cells[1]), static_cast<long long>(c.cells[2]), steps, used.block,
+                      used.max_registers, mlups, bytes, copy, fraction, r == 0 ? "true" : "false");
           std::fflush(stdout);
         }
     }

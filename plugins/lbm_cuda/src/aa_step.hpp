@@ -133,20 +133,6 @@ RHEO_HD RHEO_LBM_INLINE void outflow_values(const lbm::BoxBoundary& box, int x, 
 // vote, no divergence); the host loop of the tests picks it per cell (is_interior()). Both must
 // agree with the pull step of lattice.hpp bit for bit, which tests/test_aa_pattern.cpp checks.
 
-// Linear offset of the neighbour x + c_i (32-bit two's complement; unsigned wrap-around arithmetic
-// on the cell index gives the right index for any box of fewer than 2^32 cells).
-template <class VS>
-RHEO_HD RHEO_LBM_INLINE unsigned direction_offset(int i, unsigned nx, unsigned nxy) {
-  unsigned off = 0;
-  if (VS::c(i, 0) > 0) off += 1u;
-  if (VS::c(i, 0) < 0) off -= 1u;
-  if (VS::c(i, 1) > 0) off += nx;
-  if (VS::c(i, 1) < 0) off -= nx;
-  if (VS::c(i, 2) > 0) off += nxy;
-  if (VS::c(i, 2) < 0) off -= nxy;
-  return off;
-}
-
 // True when every neighbour x + c (|c_a| <= 1) lies inside the box without wrapping.
 RHEO_HD RHEO_LBM_INLINE bool is_interior(const lbm::BoxBoundary& box, int x, int y, int z) {
   return x >= 1 && x + 1 < box.n[0] && y >= 1 && y + 1 < box.n[1] && z >= 1 && z + 1 < box.n[2];
@@ -179,22 +165,40 @@ RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau(const lbm::BoxBoundary& box, cons
   return may_be_in_sponge(box, p, x, y, z) ? lbm::sponge_tau_increment(box, p, x, y, z) : 0.0f;
 }
 
+// Element offset, relative to slot 0 of an interior cell x, of the location direction i gathers
+// from ((x - c_i, opp(i)) in layout O, (x, i) in layout N) and of the one it scatters to
+// ((x + c_i, i), resp. (x, opp(i))). For i > 0 both are in [n - nxy - nx - 1, Q n): non-negative
+// (n >= 3 nxy when interior cells exist), so 32-bit unsigned offsets, zero-extended, are exact.
+template <class VS, bool PULL>
+RHEO_HD RHEO_LBM_INLINE unsigned gather_offset(int i, unsigned n, unsigned nx, unsigned nxy) {
+  const unsigned neighbour = unsigned(VS::c(i, 0)) + unsigned(VS::c(i, 1)) * nx + unsigned(VS::c(i, 2)) * nxy;
+  return PULL ? unsigned(lbm::opposite(i)) * n - neighbour : unsigned(i) * n;
+}
+template <class VS, bool PULL>
+RHEO_HD RHEO_LBM_INLINE unsigned scatter_offset(int i, unsigned n, unsigned nx, unsigned nxy) {
+  const unsigned neighbour = unsigned(VS::c(i, 0)) + unsigned(VS::c(i, 1)) * nx + unsigned(VS::c(i, 2)) * nxy;
+  return PULL ? unsigned(i) * n + neighbour : unsigned(i) * n;
+}
+
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
   constexpr int Q = VS::Q;
   using St = Storage<S>;
   const std::size_t n = a.cells;
-  const unsigned nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
+
+  // Addresses: one per-thread pointer to the cell's slot 0, plus a per-direction signed 64-bit
+  // offset that is the same for every thread (computed once per kernel from the constant bank, in
+  // uniform registers): only the two registers of `own` stay live across collide() for the
+  // scatter, instead of a 32-bit index (and its widening) per direction. Interior cells only, so
+  // every address lies inside the array.
+  const unsigned n32 = a.cells, nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
+  S* const own = a.f + cell;
 
   // Gather: PULL reads f*_i(x - c_i) at (x - c_i, opp(i)); in place reads (x, i).
-  // Addresses: 32-bit element indices (the plugin refuses Q * cells >= 2^32), the cell index plus
-  // a per-direction constant that is the same for every thread (uniform registers).
-  const unsigned n32 = a.cells;
   float f[Q];
   RHEO_UNROLL
   for (int i = 0; i < Q; ++i) {
-    if (PULL) f[i] = St::load(a.f + ((unsigned(lbm::opposite(i)) * n32 - direction_offset<VS>(i, nx, nxy)) + cell));
-    else f[i] = St::load(a.f + (unsigned(i) * n32 + cell));
+    f[i] = St::load(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
   }
 
   float fx = 0.0f, fy = 0.0f, fz = 0.0f;
@@ -215,8 +219,7 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
   // Scatter: PULL writes f*_i(x) to (x + c_i, i); in place writes f*_opp(i)(x) to (x, i).
   RHEO_UNROLL
   for (int i = 0; i < Q; ++i) {
-    if (PULL) St::store(a.f + ((unsigned(i) * n32 + direction_offset<VS>(i, nx, nxy)) + cell), f[i]);
-    else St::store(a.f + (unsigned(i) * n32 + cell), f[lbm::opposite(i)]);
+    St::store(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
   }
 }
 

@@ -9,40 +9,52 @@
 
 namespace rheo::lbm_cuda {
 
-// Register budgets of the step kernel (ptxas -v in the build log): each step kernel is compiled
-// for each, and LaunchShape picks one at run time (the bench measures them).
-//   128: __launch_bounds__(512, 1), what the code needs without spilling (~80-105 registers)
-//    80: __launch_bounds__(256, 3), 24 warps per multiprocessor at 256 threads
-//    64: __launch_bounds__(256, 4), 32 warps (half occupancy); the general form spills a little
-template <int REGS>
-struct StepBounds;
-template <>
-struct StepBounds<128> {
-  static constexpr int threads = 512, blocks = 1;
-};
-template <>
-struct StepBounds<80> {
-  static constexpr int threads = 256, blocks = 3;
-};
-template <>
-struct StepBounds<64> {
-  static constexpr int threads = 256, blocks = 4;
+// Register budgets of the step kernel (__maxnreg__; ptxas -v in the build log). A lower budget
+// keeps more warps resident (65536 registers per multiprocessor: 48 -> 40 warps at block 256, 64
+// -> 32, 80 -> 24, 128 -> 16), which the FP16 kernels need to keep enough bytes in flight; too
+// low a budget spills. The interior form (almost every cell) is what the budget is for: the
+// boundary forms are __noinline__ functions (step_impl.cuh) whose spills touch only the rim.
+inline constexpr unsigned kSweepRegisters[] = {48, 56, 64, 72, 80, 96, 128};
+
+struct LaunchShape {
+  unsigned block = 256;         // threads per block (one cell per thread), a multiple of 32
+  unsigned max_registers = 64;  // one of kSweepRegisters; block * max_registers <= 65536
 };
 
-// The budget a build without RHEO_CUDA_REGISTER_SWEEP compiles (and lbm_cuda.cpp's default):
-// 80 for D3Q19, 128 for D3Q27 (it spills at 80).
-template <class VS>
-inline constexpr int kDefaultRegisters = VS::Q == 27 ? 128 : 80;
+// The default launch shape per (velocity set, storage, force field): what the plugin uses, and the
+// only budgets a build without RHEO_CUDA_REGISTER_SWEEP compiles. Chosen from the H100 sweep of
+// bench/gpu_session.sh (PERFORMANCE.md, "## lbm_cuda"): the fastest (block, budget) of the case
+// at 256^3 (force: the force + fields case of the paper's grid, the coupled configuration).
+// D3Q27 with force uses the D3Q27 entry without (no bench case; more registers only help it).
+constexpr LaunchShape default_launch_shape(int q, bool fp16, bool force) {
+  if (q == 27) return fp16 ? LaunchShape{256, 96} : LaunchShape{256, 128};
+  if (fp16) return force ? LaunchShape{256, 64} : LaunchShape{256, 64};
+  return force ? LaunchShape{256, 80} : LaunchShape{256, 64};
+}
+
 #ifdef RHEO_CUDA_REGISTER_SWEEP
 inline constexpr bool kRegisterSweepBuilt = true;
 #else
 inline constexpr bool kRegisterSweepBuilt = false;
 #endif
 
-struct LaunchShape {
-  unsigned block = 256;         // threads per block (one cell per thread), a multiple of 32
-  unsigned max_registers = 80;  // 128, 80 or 64 (StepBounds); block <= StepBounds<..>::threads
-};
+// The register sweep builds every budget for the schema's default model only (BGK +
+// Smagorinsky, what training runs and the bench measures); the other models keep the defaults.
+constexpr bool sweep_model(lbm::CollisionModel m, lbm::LesModel les) {
+  return m == lbm::CollisionModel::BGK && les == lbm::LesModel::Smagorinsky;
+}
+
+constexpr bool is_sweep_budget(unsigned regs) {
+  bool found = false;
+  for (unsigned r : kSweepRegisters) found = found || r == regs;
+  return found;
+}
+
+// Whether this build has the step kernels of budget `regs` for that configuration.
+constexpr bool budget_built(int q, bool fp16, bool force, lbm::CollisionModel m, lbm::LesModel les, unsigned regs) {
+  return regs == default_launch_shape(q, fp16, force).max_registers ||
+         (kRegisterSweepBuilt && sweep_model(m, les) && is_sweep_budget(regs));
+}
 
 // What a step kernel is specialised on at compile time, besides the velocity set and storage.
 struct StepVariant {

@@ -4,6 +4,7 @@
 
 #include <rheo_lbm/vti.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -59,6 +60,11 @@ LbmCuda::LbmCuda(const Config& config, const Context& context) : log_(context.lo
                              " populations; lbm_cuda indexes populations with 32 bits (at most 4294967295: " +
                              std::to_string((std::size_t(1) << 32) / std::size_t(params_.q())) + " cells with " +
                              std::to_string(params_.q()) + " velocities)");
+  // The step kernel maps blockIdx.y to z and divides plane indices in 32 bits (step_impl.cuh).
+  const std::int64_t plane = std::int64_t(grid_.nx) * std::int64_t(grid_.ny);
+  if (plane >= (std::int64_t(1) << 24) || grid_.nz > 65535)
+    config.fail("cells", "gives planes of " + std::to_string(plane) + " cells and " + std::to_string(grid_.nz) +
+                             " planes; lbm_cuda needs cells[0] * cells[1] < 16777216 and cells[2] <= 65535");
   const std::size_t storage = params_.precision == lbm::Precision::FP16 ? 2 : 4;
   const double needed = double(cells) * (double(params_.q()) * double(storage) + 7.0 * 4.0);
   const DeviceSummary device = device_summary();
@@ -69,11 +75,6 @@ LbmCuda::LbmCuda(const Config& config, const Context& context) : log_(context.lo
     config.fail("cells", "needs " + gib(needed) + " of GPU memory (populations, force, fields); '" +
                              device_name_ + "' has " + gib(double(free_bytes)) + " free");
 
-  // Default launch shape (the bench measures the others): D3Q19 fits the 80-register budget
-  // with little or no spilling; D3Q27 needs more (ptxas: 300-600 B spilled at 80).
-  shape_.block = 256;
-  shape_.max_registers = params_.velocity_set == lbm::VelocitySetKind::D3Q27 ? unsigned(kDefaultRegisters<lbm::D3Q27>)
-                                                                              : unsigned(kDefaultRegisters<lbm::D3Q19>);
 
   RHEO_CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
   if (params_.precision == lbm::Precision::FP16) f16_.resize(cells * std::size_t(params_.q()));
@@ -172,7 +173,7 @@ void LbmCuda::step() {
   dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
     using VS = decltype(vs);
     using S = std::remove_pointer_t<decltype(f)>;
-    launch_step<VS, S>(args(f), v, shape_, stream_);
+    launch_step<VS, S>(args(f), v, launch_shape(), stream_);
   });
   ++steps_;
   fields_current_ = fields_every_step_;
@@ -255,23 +256,31 @@ void LbmCuda::write_fields(const std::filesystem::path& file) {
 
 void LbmCuda::synchronize() { RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_)); }
 
+LaunchShape LbmCuda::launch_shape() const {
+  if (shape_set_) return shape_;
+  return default_launch_shape(params_.q(), params_.precision == lbm::Precision::FP16, force_used_);
+}
+
 void LbmCuda::set_launch_shape(unsigned threads, unsigned max_registers) {
-  unsigned max_threads = 0;
-  if (max_registers == 128) max_threads = StepBounds<128>::threads;
-  else if (max_registers == 80) max_threads = StepBounds<80>::threads;
-  else if (max_registers == 64) max_threads = StepBounds<64>::threads;
-  else
-    throw Error("lbm_cuda: register budget " + std::to_string(max_registers) + " must be 64, 80 or 128");
-  const unsigned built = params_.velocity_set == lbm::VelocitySetKind::D3Q27 ? unsigned(kDefaultRegisters<lbm::D3Q27>)
-                                                                            : unsigned(kDefaultRegisters<lbm::D3Q19>);
-  if (!kRegisterSweepBuilt && max_registers != built)
-    throw Error("lbm_cuda: this build has only the " + std::to_string(built) +
-                "-register step kernels for this lattice; configure with -DRHEO_CUDA_REGISTER_SWEEP=ON to compare budgets");
+  const int q = params_.q();
+  const bool fp16 = params_.precision == lbm::Precision::FP16;
+  // Built for this model with or without the force field (the step refuses the other, should the
+  // force field be used later and its kernels lack this budget).
+  const bool built = budget_built(q, fp16, false, params_.collision, params_.les, max_registers) ||
+                     budget_built(q, fp16, true, params_.collision, params_.les, max_registers);
+  if (!built)
+    throw Error("lbm_cuda: this build has no " + std::to_string(max_registers) +
+                "-register step kernels for this model (default: " +
+                std::to_string(default_launch_shape(q, fp16, false).max_registers) + ", with force " +
+                std::to_string(default_launch_shape(q, fp16, true).max_registers) +
+                "); -DRHEO_CUDA_REGISTER_SWEEP=ON builds 48/56/64/72/80/96/128 for BGK + Smagorinsky");
+  const unsigned max_threads = std::min(1024u, (65536u / max_registers) / 32u * 32u);
   if (threads < 32 || threads > max_threads || threads % 32 != 0)
     throw Error("lbm_cuda: block size " + std::to_string(threads) + " must be a multiple of 32 in [32, " +
                 std::to_string(max_threads) + "] with the " + std::to_string(max_registers) + "-register kernels");
   shape_.block = threads;
   shape_.max_registers = max_registers;
+  shape_set_ = true;
 }
 
 double LbmCuda::bytes_per_cell() const {

@@ -45,10 +45,11 @@ class LbmCuda final : public FluidSolver {
   BenchInfo bench_info() override;
 
   const lbm::LbmParams& params() const { return params_; }
-  // Threads per block of the step kernel (a multiple of 32) and its register budget (64, 80 or
-  // 128: kernels.hpp StepBounds; at most 256 threads below 128); for tuning.
+  // Threads per block of the step kernel (a multiple of 32) and its register budget (one of
+  // kernels.hpp's kSweepRegisters that this build has, block * budget <= 65536); for tuning. Until
+  // it is called the step uses default_launch_shape() of the lattice, storage and force use.
   void set_launch_shape(unsigned threads, unsigned max_registers);
-  const LaunchShape& launch_shape() const { return shape_; }
+  LaunchShape launch_shape() const;
   // Bytes one step moves per cell with the current settings (populations, force, fields).
   double bytes_per_cell() const;
 
@@ -76,6 +77,7 @@ class LbmCuda final : public FluidSolver {
   DeviceBuffer<float> velocity_;  // 3 * cells
   DeviceBuffer<unsigned long long> health_;
   LaunchShape shape_{};
+  bool shape_set_ = false;  // set_launch_shape() was called: shape_ instead of the default
 
   std::int64_t steps_ = 0;
   bool force_used_ = false;         // force() was handed out: steps read the force field from then on

@@ -1,6 +1,7 @@
 // The fused step kernel and its launch for one (velocity set, storage, collision, LES): included
 // only by the generated translation units step_<vs>_<storage>_<collision>_<les>.cu (see
-// CMakeLists.txt), each of which compiles the four (force, layout) variants of one model.
+// CMakeLists.txt), each of which compiles the four (force, layout) variants of one model at the
+// register budgets this build has (kernels.hpp: budget_built()).
 #pragma once
 
 #include "cuda_check.hpp"
@@ -8,61 +9,103 @@
 
 namespace rheo::lbm_cuda {
 
-// Thread mapping: a 2D grid, blockIdx.y = z, the x-y plane linear along x (coalesced), so each
-// thread needs one division by nx, done in float: p < nx ny <= 2^24 is exact in float and the
-// quotient is at most one off (|error| < 2 / nx <= 0.5), which the remainder test corrects.
-RHEO_LBM_INLINE __device__ void plane_coordinates(unsigned p, unsigned nx, int& x, int& y) {
-  int q = int(float(p) * __frcp_rn(float(nx)));
-  int r = int(p) - q * int(nx);
-  if (r < 0) {
-    --q;
-    r += int(nx);
-  } else if (r >= int(nx)) {
+// p = q d + r with 0 <= r < d, without a division per thread: q from the high half of p m with
+// m = floor((2^32 - 1) / d) (the same for every thread), which is q or q - 1 for p < 2^24 (the
+// deficit is below 2 p / 2^32), fixed by one remainder test. The plugin refuses planes of 2^24
+// cells or more.
+RHEO_LBM_INLINE __device__ void divide_plane_index(unsigned p, unsigned d, int& r_out, int& q_out) {
+  const unsigned m = 0xffffffffu / d;
+  unsigned q = __umulhi(p, m);
+  unsigned r = p - q * d;
+  if (r >= d) {
     ++q;
-    r -= int(nx);
+    r -= d;
   }
-  x = r;
-  y = q;
+  r_out = int(r);
+  q_out = int(q);
 }
 
-// Register budget REGS (kernels.hpp, StepBounds): the interior form needs ~65-80 registers, the
-// general one more; a lower cap keeps more warps resident to hide memory latency.
+// The boundary forms, out of line: their register needs (links, ranks, outflow values) do not
+// enter the allocation of the interior form, which almost every cell runs; at a low budget they
+// may spill, but only rim cells call them. __grid_constant__ lets them read the kernel's
+// parameter block in place (no per-thread copy of StepArgs).
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, bool YZ_INTERIOR>
+__device__ __noinline__ void update_rim_cell(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
+  update_cell_general<VS, S, M, LES, FORCE, PULL, YZ_INTERIOR>(a, cell, x, y, z);
+}
+
+// Thread mapping: blockIdx.y = z; within a plane of nx ny cells, thread p of the plane. In a
+// plane with interior cells (1 <= z <= nz - 2, nx, ny >= 3), threads [0, (nx-2)(ny-2)) take the
+// interior cells row by row (x = 1 + p mod (nx-2), coalesced along x), the next 2 nx the rows
+// y = 0 and y = ny - 1 (general form), the last 2 (ny - 2) the x-edge cells x = 0 and nx - 1 of the
+// interior rows (the form with constant y/z links): (nx-2)(ny-2) + 2 nx + 2 (ny-2) = nx ny. Only
+// one warp per plane mixes forms. The planes z = 0 and nz - 1 run the general form, row by row.
+// Each cell is one thread's, whatever kernel or order runs it: the AA pattern is race-free per
+// cell (aa_step.hpp), so the forms may share a launch in any arrangement.
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, int REGS>
-__global__ void __launch_bounds__(StepBounds<REGS>::threads, StepBounds<REGS>::blocks)
-    step_kernel(const StepArgs<S> a) {
-  const unsigned nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
+__global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S> a) {
+  const unsigned nx = unsigned(a.box.n[0]), ny = unsigned(a.box.n[1]), nxy = nx * ny;
   const unsigned p = blockIdx.x * blockDim.x + threadIdx.x;
+  if (p >= nxy) return;
   const int z = int(blockIdx.y);
-  const bool valid = p < nxy;
+  const unsigned cell_of_plane = unsigned(z) * nxy;
   int x, y;
-  plane_coordinates(p, nx, x, y);
-  // One vote per warp (blocks are whole warps) for the cheapest form all its 32 cells allow.
-  const bool warp_interior = __all_sync(0xffffffffu, valid && is_interior(a.box, x, y, z));
-  const bool warp_yz_interior = __all_sync(0xffffffffu, valid && is_yz_interior(a.box, y, z));
-  if (!valid) return;
-  const unsigned cell = unsigned(z) * nxy + p;
-  if (warp_interior) update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
-  else if (warp_yz_interior) update_cell_general<VS, S, M, LES, FORCE, PULL, true>(a, cell, x, y, z);
-  else update_cell_general<VS, S, M, LES, FORCE, PULL, false>(a, cell, x, y, z);
+  const bool interior_plane = nx >= 3 && ny >= 3 && z >= 1 && z + 1 < a.box.n[2];
+  if (interior_plane) {
+    const unsigned inner_x = nx - 2, inner = inner_x * (ny - 2);
+    if (p < inner) {
+      divide_plane_index(p, inner_x, x, y);
+      ++x;
+      ++y;
+      update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
+      return;
+    }
+    unsigned e = p - inner;
+    if (e >= 2 * nx) {
+      e -= 2 * nx;
+      y = 1 + int(e >> 1);
+      x = (e & 1u) ? int(nx) - 1 : 0;
+      update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
+      return;
+    }
+    y = e < nx ? 0 : int(ny) - 1;
+    x = int(e < nx ? e : e - nx);
+  } else {
+    divide_plane_index(p, nx, x, y);
+  }
+  update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
+}
+
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, int REGS>
+void launch_step_kernel(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
+  const unsigned plane = unsigned(a.box.n[0]) * unsigned(a.box.n[1]);
+  const dim3 blocks((plane + shape.block - 1) / shape.block, unsigned(a.box.n[2]));
+  step_kernel<VS, S, M, LES, FORCE, PULL, REGS><<<blocks, shape.block, 0, stream>>>(a);
+  RHEO_CUDA_CHECK_LAUNCH();
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 void launch_step_variant(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
-  const unsigned plane = unsigned(a.box.n[0]) * unsigned(a.box.n[1]);
-  const dim3 blocks((plane + shape.block - 1) / shape.block, unsigned(a.box.n[2]));
+  constexpr bool kFp16 = sizeof(S) == 2;
+  constexpr int kDefault = int(default_launch_shape(VS::Q, kFp16, FORCE).max_registers);
 #ifdef RHEO_CUDA_REGISTER_SWEEP
-  if (shape.max_registers == 64)
-    step_kernel<VS, S, M, LES, FORCE, PULL, 64><<<blocks, shape.block, 0, stream>>>(a);
-  else if (shape.max_registers == 80)
-    step_kernel<VS, S, M, LES, FORCE, PULL, 80><<<blocks, shape.block, 0, stream>>>(a);
-  else
-    step_kernel<VS, S, M, LES, FORCE, PULL, 128><<<blocks, shape.block, 0, stream>>>(a);
-#else
-  // Only the default budget is built (LbmCuda::set_launch_shape refuses the others).
-  constexpr int kBuilt = kDefaultRegisters<VS>;
-  step_kernel<VS, S, M, LES, FORCE, PULL, kBuilt><<<blocks, shape.block, 0, stream>>>(a);
+  if constexpr (sweep_model(M, LES)) {
+    switch (shape.max_registers) {
+      case 48: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 48>(a, shape, stream);
+      case 56: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 56>(a, shape, stream);
+      case 64: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 64>(a, shape, stream);
+      case 72: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 72>(a, shape, stream);
+      case 80: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 80>(a, shape, stream);
+      case 96: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 96>(a, shape, stream);
+      case 128: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 128>(a, shape, stream);
+      default: break;
+    }
+  }
 #endif
-  RHEO_CUDA_CHECK_LAUNCH();
+  // LbmCuda::set_launch_shape refuses budgets this build lacks (budget_built()).
+  if (shape.max_registers != unsigned(kDefault))
+    throw rheo::Error("lbm_cuda: no step kernel of " + std::to_string(shape.max_registers) + " registers in this build");
+  launch_step_kernel<VS, S, M, LES, FORCE, PULL, kDefault>(a, shape, stream);
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES>
