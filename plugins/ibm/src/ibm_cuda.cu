@@ -13,6 +13,7 @@
 #include <cuda_runtime.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -205,6 +206,7 @@ struct Scales {
 };
 
 // Sum of v over the block in a fixed order (lane tree, then warps in order): thread 0 gets it.
+// The warps' partials are summed by N threads in parallel, each over the warps in order.
 template <int N>
 __device__ inline void block_sum(double* v, double (*shared)[N]) {
   const int lane = threadIdx.x & 31, warp = threadIdx.x >> 5;
@@ -213,34 +215,50 @@ __device__ inline void block_sum(double* v, double (*shared)[N]) {
   if (lane == 0)
     for (int j = 0; j < N; ++j) shared[warp][j] = v[j];
   __syncthreads();
+  if (threadIdx.x < N) {
+    double s = shared[0][threadIdx.x];
+    for (int w = 1; w < kRigWarps; ++w) s += shared[w][threadIdx.x];
+    shared[0][threadIdx.x] = s;  // only this thread reads column threadIdx.x
+  }
+  __syncthreads();
   if (threadIdx.x == 0)
-    for (int j = 0; j < N; ++j) {
-      double s = shared[0][j];
-      for (int w = 1; w < kRigWarps; ++w) s += shared[w][j];
-      v[j] = s;
-    }
+    for (int j = 0; j < N; ++j) v[j] = shared[0][j];
   __syncthreads();
 }
 
-// The last block to finish sums the blocks' partials (count values each) in block order into out.
-__device__ inline void finish_blocks(const double* partial, int count, double* out, unsigned* ticket, int mode_minmax_from) {
+// The last block to finish sums the blocks' partials (count values each) into out: one warp per
+// value, lane l over blocks l, l + 32, ..., then the lanes' fixed tree (deterministic). Values
+// mode_minmax_from and the next one take the minimum and the maximum instead of the sum. When
+// `flag` is set, the block then publishes `seq` there (mapped host memory: the host polls it
+// instead of waiting for the stream).
+__device__ inline void finish_blocks(const double* partial, int count, double* out, unsigned* ticket, int mode_minmax_from,
+                                     volatile unsigned* flag = nullptr, unsigned seq = 0) {
   __shared__ bool last;
   __threadfence();
   if (threadIdx.x == 0) last = atomicAdd(ticket, 1u) == gridDim.x - 1;
   __syncthreads();
   if (!last) return;
   __threadfence();
-  for (int j = threadIdx.x; j < count; j += blockDim.x) {
-    double s = __ldcg(&partial[j]);  // L2 (coherent) loads: other blocks wrote these
-    for (unsigned b = 1; b < gridDim.x; ++b) {
-      const double p = __ldcg(&partial[std::size_t(b) * std::size_t(count) + std::size_t(j)]);
-      if (mode_minmax_from >= 0 && j == mode_minmax_from) s = fmin(s, p);
-      else if (mode_minmax_from >= 0 && j == mode_minmax_from + 1) s = fmax(s, p);
-      else s += p;
+  const int lane = threadIdx.x & 31, warp = threadIdx.x >> 5, warps = int(blockDim.x) >> 5;
+  for (int j = warp; j < count; j += warps) {
+    const int mode = mode_minmax_from >= 0 && j == mode_minmax_from ? 1 : mode_minmax_from >= 0 && j == mode_minmax_from + 1 ? 2 : 0;
+    double s = mode == 1 ? 1e300 : mode == 2 ? -1e300 : 0.0;
+    for (unsigned b = unsigned(lane); b < gridDim.x; b += 32) {
+      const double p = __ldcg(&partial[std::size_t(b) * std::size_t(count) + std::size_t(j)]);  // L2: other blocks wrote these
+      s = mode == 1 ? fmin(s, p) : mode == 2 ? fmax(s, p) : s + p;
     }
-    out[j] = s;
+    for (int o = 16; o > 0; o >>= 1) {
+      const double t = __shfl_down_sync(0xffffffffu, s, o);
+      s = mode == 1 ? fmin(s, t) : mode == 2 ? fmax(s, t) : s + t;
+    }
+    if (lane == 0) out[j] = s;
   }
-  if (threadIdx.x == 0) *ticket = 0;
+  if (flag) __threadfence_system();  // out[] reaches the host before the flag
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    *ticket = 0;
+    if (flag) *flag = seq;
+  }
 }
 
 // Stencil work runs on 16 lanes per marker (kLanes; a half warp): lane (b, c) = (lane % 4,
@@ -420,7 +438,8 @@ __global__ void rig_overlap_kernel(int kind, Dims g, RigMarkers m, std::size_t n
 // Attached fluid mass mu = relaxation rho dx^3 dV / S with velocity u*, reduced per link
 // (skinning::add_attached), one marker per thread: partial[block][link][16], summed by the last
 // block into out.
-__global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales sc, double* partial, double* out, unsigned* ticket) {
+__global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales sc, double* partial, double* out, unsigned* ticket,
+                                  volatile unsigned* flag, unsigned seq) {
   __shared__ double shared[kRigWarps][skinning::kAttachedDoubles];
   for (int k = 0; k < rig.links; ++k) {
     double v[skinning::kAttachedDoubles];
@@ -440,7 +459,7 @@ __global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales s
       for (int j = 0; j < skinning::kAttachedDoubles; ++j)
         partial[(std::size_t(blockIdx.x) * rig.links + k) * skinning::kAttachedDoubles + j] = v[j];
   }
-  finish_blocks(partial, rig.links * skinning::kAttachedDoubles, out, ticket, -1);
+  finish_blocks(partial, rig.links * skinning::kAttachedDoubles, out, ticket, -1, flag, seq);
 }
 
 // Targets U_i by skinning the end-of-step frames, F = relaxation (U - m*) / S, spread F dV; the
@@ -609,7 +628,12 @@ struct Ibm::Device {
   // RHEO_IBM_SORT=0: the rig in the body's marker order instead of Morton order;
   // RHEO_IBM_PROFILE=1: CUDA events around each kernel and host clocks around each phase, per
   // step, into diagnostics() as profile.* (microseconds; adds a wait at the end of each exchange).
-  bool tile = true, sort = true, profile = false;
+  // RHEO_IBM_WAIT=sync: wait for the attached-fluid sums with cudaStreamSynchronize instead of
+  // polling the flag the reduction's last block writes to mapped memory.
+  bool tile = true, sort = true, profile = false, poll = true;
+  unsigned* flag = nullptr;         // mapped host memory: the attach kernel's step counter
+  unsigned* flag_device = nullptr;
+  unsigned seq = 0;
   enum Ev { kBegin, kPredicted, kOverlapped, kAttached, kSolved, kForced, kSlipBegin, kSlipped, kReduced, kEvents };
   cudaEvent_t ev[kEvents] = {};
   Device() {
@@ -619,6 +643,8 @@ struct Ibm::Device {
     tile = !(spread && std::string(spread) == "atomic");
     sort = !(order && std::string(order) == "0");
     profile = prof && std::string(prof) == "1";
+    const char* wait = std::getenv("RHEO_IBM_WAIT");
+    poll = !(wait && std::string(wait) == "sync");
     if (profile)
       for (cudaEvent_t& e : ev) check(cudaEventCreate(&e), "cudaEventCreate");
   }
@@ -635,6 +661,7 @@ struct Ibm::Device {
   ~Device() {
     if (pinned) cudaFreeHost(pinned);
     if (mapped) cudaFreeHost(mapped);
+    if (flag) cudaFreeHost(flag);
     for (cudaEvent_t e : ev)
       if (e) cudaEventDestroy(e);
   }
@@ -733,6 +760,11 @@ bool Ibm::exchange_device_rig() {
       check(cudaHostAlloc(&dev.mapped, 2 * 512 * sizeof(double), cudaHostAllocMapped), "cudaHostAlloc (mapped)");
       check(cudaHostGetDevicePointer(reinterpret_cast<void**>(&dev.mapped_device), dev.mapped, 0), "cudaHostGetDevicePointer");
     }
+    if (!dev.flag) {
+      check(cudaHostAlloc(&dev.flag, 4 * sizeof(unsigned), cudaHostAllocMapped), "cudaHostAlloc (flag)");
+      check(cudaHostGetDevicePointer(reinterpret_cast<void**>(&dev.flag_device), dev.flag, 0), "cudaHostGetDevicePointer");
+      *reinterpret_cast<volatile unsigned*>(dev.flag) = dev.seq;
+    }
     if (normalize_) {
       dev.scratch.ensure(grid.cells());
       check(cudaMemset(dev.scratch.p, 0, grid.cells() * sizeof(float)), "clear scratch");  // kept clear by rig_force_kernel
@@ -795,11 +827,27 @@ bool Ibm::exchange_device_rig() {
   }
   rig_overlap_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, m, n, scratch, selective_clear ? f.data : nullptr, dev.tile);
   dev.record(Device::kOverlapped, stream);
-  rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p);
+  const unsigned seq = ++dev.seq;
+  rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p,
+                                                        dev.poll ? dev.flag_device : nullptr, seq);
   dev.record(Device::kAttached, stream);
   check(cudaGetLastError(), "launch");
   const auto t_wait = std::chrono::steady_clock::now();
-  check(cudaStreamSynchronize(stream), "synchronize (attached fluid)");
+  if (dev.poll) {
+    // The last block writes the sums, then the flag (after a system fence): spin on the flag; ask
+    // the stream now and then so that a failed kernel ends the wait with its error.
+    const volatile unsigned* flag = dev.flag;
+    for (unsigned spin = 1; *flag != seq; ++spin) {
+      if (spin % 4096 != 0) continue;
+      const cudaError_t e = cudaStreamQuery(stream);
+      if (e == cudaErrorNotReady) continue;
+      check(e, "attached-fluid sums");
+      if (*flag != seq) throw Error("ibm (CUDA): the attached-fluid reduction finished without its flag");
+    }
+    std::atomic_thread_fence(std::memory_order_acquire);
+  } else {
+    check(cudaStreamSynchronize(stream), "synchronize (attached fluid)");
+  }
 
   // The bodies' coupled step from the per-link sums (host, a few links), end frames as the targets.
   const auto t_solve = std::chrono::steady_clock::now();

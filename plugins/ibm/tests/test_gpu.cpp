@@ -128,15 +128,15 @@ TEST(Gpu, DeviceMarkersMatchPerMarkerAndHostPaths) {
                 host = run_fish(Backend::Cpu, true, steps);
   FishRun atomic;
   {
-    const ScopedEnv spread("RHEO_IBM_SPREAD", "atomic"), order("RHEO_IBM_SORT", "0");
+    const ScopedEnv spread("RHEO_IBM_SPREAD", "atomic"), order("RHEO_IBM_SORT", "0"), wait("RHEO_IBM_WAIT", "sync");
     atomic = run_fish(Backend::Cuda, true, steps);
   }
   EXPECT_TRUE(rig.rig_active) << "the fish should take the markers-on-device path";
   EXPECT_TRUE(atomic.rig_active);
   {
-    // Block-tile spreading in Morton order (default) against one atomic per stencil cell in the
-    // body's marker order (session 3): the same sums in another order, float rounding apart (same
-    // bounds as below).
+    // Block-tile spreading in Morton order, polled sums (default) against one atomic per stencil
+    // cell in the body's marker order, stream synchronisation (session 3): the same sums in
+    // another order, float rounding apart (same bounds as below).
     const double dq = (rig.q - atomic.q).cwiseAbs().maxCoeff(), dv = (rig.v - atomic.v).cwiseAbs().maxCoeff();
     const double v_scale = std::max(0.05, rig.v.cwiseAbs().maxCoeff());
     std::printf("device markers, tiles vs atomics after %d steps: |dq| %.3g, |dv| %.3g (v scale %.3g), force x %.6g vs %.6g, slip %.5g vs %.5g m/s\n",
@@ -173,9 +173,9 @@ TEST(Gpu, DeviceMarkersMatchPerMarkerAndHostPaths) {
 }
 
 // Cost per simulation step at the paper's resolution: fluid step alone, then markers + exchange +
-// body step, for the markers-on-device path (default: block-tile spreading, Morton order), its
-// session-3 form (one atomic per stencil cell, body order), the same atomics in Morton order, and
-// the per-marker path. A benchmark, not a timed test: it prints the percentage against the target
+// body step, for the markers-on-device path (default: block-tile spreading, Morton order, the host
+// polls a mapped flag for the attached-fluid sums), its session-3 form (one atomic per stencil
+// cell, body order, stream synchronisation), the steps between, and the per-marker path. A benchmark, not a timed test: it prints the percentage against the target
 // of issue 5 (coupling + body <= 15% of the fluid step; docs/PERFORMANCE.md `## coupling`) and,
 // per variant, a profile (CUDA events per kernel, host clocks per phase: RHEO_IBM_PROFILE);
 // it asserts only that the fish took the markers-on-device path.
@@ -185,6 +185,7 @@ struct CostVariant {
   bool device_markers;
   const char* spread;  // RHEO_IBM_SPREAD (null: default)
   const char* sort;    // RHEO_IBM_SORT
+  const char* wait;    // RHEO_IBM_WAIT
 };
 
 struct CostScene {
@@ -213,13 +214,14 @@ std::unique_ptr<CostScene> cost_scene(bool device_markers) {
 
 TEST(Gpu, CouplingCostAtPapersResolution) {
   SKIP_WITHOUT_GPU();
-  const CostVariant variants[] = {{"per-marker path", false, nullptr, nullptr},
-                                  {"markers on the device, atomics, body order (session 3)", true, "atomic", "0"},
-                                  {"markers on the device, atomics, Morton order", true, "atomic", "1"},
-                                  {"markers on the device, block tiles, Morton order (default)", true, nullptr, nullptr}};
+  const CostVariant variants[] = {{"per-marker path", false, nullptr, nullptr, nullptr},
+                                  {"markers on the device, atomics, body order, stream sync (session 3)", true, "atomic", "0", "sync"},
+                                  {"markers on the device, atomics, Morton order, stream sync", true, "atomic", "1", "sync"},
+                                  {"markers on the device, block tiles, Morton order, stream sync", true, nullptr, nullptr, "sync"},
+                                  {"markers on the device, block tiles, Morton order, polled flag (default)", true, nullptr, nullptr, nullptr}};
   using clock = std::chrono::steady_clock;
   for (const CostVariant& var : variants) {
-    const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort);
+    const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort), wait("RHEO_IBM_WAIT", var.wait);
     {
       auto c = cost_scene(var.device_markers);
       Scene& s = c->s;
