@@ -474,14 +474,21 @@ void FishBody::solve_attached(double dt, const std::vector<double>& m_sum, const
                               const std::vector<Mat3>& m_cc, const std::vector<Vec6>& momentum) {
   const VecX q_start = q_, v_start = v_;
   const int nv = model_.nv();
-  std::vector<Mat3> R;
-  std::vector<Vec3> origin, omega, v_origin;
   // Generalized momentum of the attached masses: sum_k J_k^T momentum_k, J_k the link's world
-  // [omega; velocity of its origin] per unit v (columns from unit velocities).
-  VecX b = VecX::Zero(nv);
-  for (int c = 0; c < nv; ++c) {
-    link_kinematics(q_start, VecX::Unit(nv, c), R, origin, omega, v_origin);
-    for (std::size_t k = 0; k < links_; ++k) b[c] += omega[k].dot(momentum[k].head<3>()) + v_origin[k].dot(momentum[k].tail<3>());
+  // [omega; velocity of its origin] per unit v. One pass: momentum_k in link coordinates is a
+  // spatial force about the link origin, and RNEA at v = 0 with only these external forces gives
+  // -sum_k J_k^T f_k (instead of one kinematics pass per generalized velocity).
+  VecX b;
+  {
+    const auto X0 = model_.kinematics(q_start);
+    std::vector<Vec6> f(std::size_t(model_.num_bodies()), Vec6::Zero());
+    for (std::size_t k = 0; k < links_; ++k) {
+      const int body = link_body(k);
+      const Mat3& E = X0[std::size_t(body)].E;  // world -> link rotation
+      f[std::size_t(body)].head<3>() = E * momentum[k].head<3>();
+      f[std::size_t(body)].tail<3>() = E * momentum[k].tail<3>();
+    }
+    b = -model_.bias_forces(q_start, VecX::Zero(nv), f);
   }
 
   // Attach (point-mass spatial inertia, Featherstone 2.63 summed), merge, integrate, detach.
