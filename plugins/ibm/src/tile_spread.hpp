@@ -9,7 +9,7 @@
 
 namespace rheo::ibm::tile {
 
-RHEO_IBM_HD inline int support_of_kind(int kind) { return kind == 1 ? 4 : kind == 2 ? 2 : 3; }
+RHEO_IBM_HD inline int support_of_kind(int kind) { return delta::support_of(kind); }
 
 // One marker's stencil along x, y, z and the values it spreads (up to 3 components).
 struct Marker {

@@ -228,25 +228,25 @@ TEST(DeviceCouplingHost, PlanarDynamicsPathMatchesTheGeneralPath) {
 }
 
 // The GPU's 16-lane split of a marker's stencil (src/lane_stencil.hpp) visits exactly the cells of
-// delta::for_each_stencil_cell, each once, with the same weights to the bit, for both kernels and
+// delta::for_each_stencil_cell, each once, with the same weights to the bit, for every kernel and
 // markers inside, at and beyond the edges of the grid (cells outside skipped by both).
 TEST(DeviceCouplingHost, LaneStencilCoversTheStencilExactly) {
   std::mt19937_64 rng(4);
   std::uniform_real_distribution<double> u(-1.5, 9.5);
   const int nx = 8, ny = 7, nz = 6;
-  for (const bool peskin : {true, false})
+  for (const int kind : {rheo::ibm::delta::kPeskin4, rheo::ibm::delta::kRoma3, rheo::ibm::delta::kHat2})
     for (int trial = 0; trial < 500; ++trial) {
       const double X = u(rng), Y = u(rng), Z = u(rng);
       std::map<unsigned long long, double> full, lanes;
-      rheo::ibm::delta::for_each_stencil_cell(peskin, nx, ny, nz, X, Y, Z, [&](unsigned long long idx, double w) { full[idx] = w; });
+      rheo::ibm::delta::for_each_stencil_cell(kind, nx, ny, nz, X, Y, Z, [&](unsigned long long idx, double w) { full[idx] = w; });
       int visits = 0;
       for (int lane = 0; lane < rheo::ibm::delta::kStencilLanes; ++lane)
-        rheo::ibm::delta::for_lane_cells(peskin, nx, ny, nz, X, Y, Z, lane, [&](unsigned long long idx, double w) {
+        rheo::ibm::delta::for_lane_cells(kind, nx, ny, nz, X, Y, Z, lane, [&](unsigned long long idx, double w) {
           ++visits;
           lanes[idx] = w;
         });
       ASSERT_EQ(visits, int(full.size())) << "a cell visited twice";
-      ASSERT_EQ(lanes, full) << (peskin ? "peskin4" : "roma3") << " at " << X << ", " << Y << ", " << Z;
+      ASSERT_EQ(lanes, full) << "kernel " << kind << " at " << X << ", " << Y << ", " << Z;
     }
 }
 
@@ -261,7 +261,7 @@ TEST(DeviceCouplingHost, TileSpreadingEqualsStencilSpreading) {
   std::uniform_real_distribution<double> centre(-1.0, 10.0), near(-1.0, 1.0), scattered(-2.0, 11.0), value(-1.0, 1.0);
   const int n[3] = {9, 8, 7};
   constexpr int kMarkers = 16;
-  for (const int kind : {1, 0})  // Peskin 4-point, Roma 3-point
+  for (const int kind : {delta::kPeskin4, delta::kRoma3, delta::kHat2})
     for (int trial = 0; trial < 300; ++trial) {
       const bool cluster = trial % 4 != 0;
       const double c[3] = {centre(rng), centre(rng), centre(rng)};
@@ -295,6 +295,6 @@ TEST(DeviceCouplingHost, TileSpreadingEqualsStencilSpreading) {
         const unsigned long long idx = (unsigned long long)x + (unsigned long long)n[0] * ((unsigned long long)y + (unsigned long long)n[1] * (unsigned long long)z);
         ASSERT_TRUE(tiled.emplace(idx, std::array<double, 3>{acc[0], acc[1], acc[2]}).second) << "a box cell visited twice";
       }
-      ASSERT_EQ(tiled, reference) << (kind == 1 ? "peskin4" : "roma3") << ", trial " << trial << (cluster ? " (cluster)" : " (scattered)");
+      ASSERT_EQ(tiled, reference) << "kernel " << kind << ", trial " << trial << (cluster ? " (cluster)" : " (scattered)");
     }
 }
