@@ -441,10 +441,29 @@ Vec3 planar_force_transpose(const PlanarTransform& X, const Vec3& f) {
   out.tail<2>() = X.E.transpose() * f.tail<2>();
   return out;
 }
+// Xp^T A Xp for Xp = [1 0 0; d0 E00 E01; d1 E10 E11] (the planar motion transform) and a
+// symmetric A, without the products by Xp's zeros and ones; the result is symmetric.
 Mat3 planar_inertia_transpose(const PlanarTransform& X, const Mat3& A) {
-  Mat3 Xp;
-  Xp << 1, 0, 0, X.d[0], X.E(0, 0), X.E(0, 1), X.d[1], X.E(1, 0), X.E(1, 1);
-  return Xp.transpose() * A * Xp;
+  const double d0 = X.d[0], d1 = X.d[1], e00 = X.E(0, 0), e01 = X.E(0, 1), e10 = X.E(1, 0), e11 = X.E(1, 1);
+  // B = A Xp, by columns.
+  double B[3][3];
+  for (int r = 0; r < 3; ++r) {
+    B[r][0] = A(r, 0) + d0 * A(r, 1) + d1 * A(r, 2);
+    B[r][1] = e00 * A(r, 1) + e10 * A(r, 2);
+    B[r][2] = e01 * A(r, 1) + e11 * A(r, 2);
+  }
+  // Xp^T B, upper triangle, mirrored.
+  Mat3 out;
+  out(0, 0) = B[0][0] + d0 * B[1][0] + d1 * B[2][0];
+  out(0, 1) = B[0][1] + d0 * B[1][1] + d1 * B[2][1];
+  out(0, 2) = B[0][2] + d0 * B[1][2] + d1 * B[2][2];
+  out(1, 1) = e00 * B[1][1] + e10 * B[2][1];
+  out(1, 2) = e00 * B[1][2] + e10 * B[2][2];
+  out(2, 2) = e01 * B[1][2] + e11 * B[2][2];
+  out(1, 0) = out(0, 1);
+  out(2, 0) = out(0, 2);
+  out(2, 1) = out(1, 2);
+  return out;
 }
 Vec3 planar_motion_cross(const Vec3& v, const Vec3& m) { return Vec3(0, v[2] * m[0] - v[0] * m[2], -v[1] * m[0] + v[0] * m[1]); }
 Vec3 planar_force_cross(const Vec3& v, const Vec3& f) { return Vec3(v[1] * f[2] - v[2] * f[1], -v[0] * f[2], v[0] * f[1]); }
