@@ -21,6 +21,8 @@ struct SwimResult {
   double force_x = 0;       // mean fluid force on the body over the last second, N (+x: forward)
   double force_y_rms = 0;   // rms lateral fluid force on the body over the last second, N
   double slip_rms = 0;      // mean of the coupler's slip_rms over the last second, m/s
+  double tail_slip_rms = 0;   // rms slip after forcing on the tail link's markers (the caudal fin) over the window, m/s
+  double tail_speed_rms = 0;  // rms velocity of the same markers (the body's), m/s: the scale of that slip
   double body_mass = 0;     // kg
   double heave_mass = 0;    // heave: fluid force in phase with -acceleration / acceleration, kg
   std::vector<double> joint_pp;         // achieved joint peak-to-peak over the last second, rad
@@ -136,6 +138,10 @@ inline SwimResult swim_case(const SwimCase& c) {
 
   const int steps = int(c.seconds / c.dt + 0.5), window = int(c.window / c.dt + 0.5);
   double fa = 0, aa = 0;  // heave: sums of F_y a and a^2
+  double tail_slip2 = 0, tail_speed2 = 0;
+  std::size_t tail_samples = 0;
+  std::int32_t tail_link = 0;
+  for (std::size_t i = 0; i < m0.count; ++i) tail_link = std::max(tail_link, m0.link[i]);
   double x_start = 0, ymin = 1e9, ymax = -1e9, hmin = 1e9, hmax = -1e9, fx = 0, fy2 = 0, slip = 0;
   const std::size_t nj = joints.size();
   std::vector<double> jmin(nj, 1e9), jmax(nj, -1e9), tmin(nj, 1e9), tmax(nj, -1e9);
@@ -155,6 +161,19 @@ inline SwimResult swim_case(const SwimCase& c) {
       hmin = std::min(hmin, now.heading);
       hmax = std::max(hmax, now.heading);
       const auto d = s.coupler->diagnostics();
+      {
+        // Slip left after the step's forcing on the tail link's markers (host path: the coupler's
+        // markers keep the body velocity U, the prediction us and the interpolated force t).
+        const Markers& mk = s.coupler->markers();
+        const double vs = s.fluid->grid().velocity_scale();
+        for (std::size_t k = 0; k < mk.size(); ++k) {
+          if (mk.link[k] != tail_link) continue;
+          const double e[3] = {mk.U[k] - mk.us[k] - mk.tx[k], mk.V[k] - mk.vs[k] - mk.ty[k], mk.W[k] - mk.ws[k] - mk.tz[k]};
+          tail_slip2 += vs * vs * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+          tail_speed2 += vs * vs * (mk.U[k] * mk.U[k] + mk.V[k] * mk.V[k] + mk.W[k] * mk.W[k]);
+          ++tail_samples;
+        }
+      }
       fx += d.at("force_x") / window;
       fy2 += d.at("force_y") * d.at("force_y") / window;
       slip += d.at("slip_rms") / window;
@@ -212,6 +231,8 @@ inline SwimResult swim_case(const SwimCase& c) {
   r.force_x = fx;
   r.force_y_rms = std::sqrt(fy2);
   r.slip_rms = slip;
+  r.tail_slip_rms = tail_samples ? std::sqrt(tail_slip2 / double(tail_samples)) : 0.0;
+  r.tail_speed_rms = tail_samples ? std::sqrt(tail_speed2 / double(tail_samples)) : 0.0;
   r.body_mass = body->mass();
   r.heave_mass = aa > 0 ? -fa / aa : 0.0;
   for (std::size_t j = 0; j < nj; ++j) {

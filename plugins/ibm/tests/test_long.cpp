@@ -97,6 +97,28 @@ TEST(Long, SwimmingFineGridRoma3) {
   EXPECT_GT(r[1].speed_bl, r[0].speed_bl);
 }
 
+// The paper's grid (200 x 200 x 50, dx 2 cm, dt 4 ms, 10000 markers) with the 2-point hat kernel
+// (README, session 4): measured 0.090 / 0.105 BL/s at 2 / 3 Hz (St 5.6 / 4.5) against Peskin's
+// 4-point kernel's 0.024 / 0.023 on the same grid. Bounds: forward at 0.05 BL/s or more at both
+// frequencies (about half the lower measured value, twice the 4-point kernel's) and faster at 3 Hz.
+// The acceptance band (0.2-2 BL/s, St 0.2-1) is not met and not asserted here: see the README.
+TEST(Long, SwimmingPapersGridHat2) {
+  SwimResult r[2];
+  for (int k = 0; k < 2; ++k) {
+    SwimCase c;
+    c.frequency = k == 0 ? 2.0 : 3.0;
+    c.cells = {200, 200, 50};
+    c.markers = 10000;
+    c.coupler = {{"kernel", std::string("hat2")}};
+    r[k] = swim_case(c);
+  }
+  std::printf("swimming, paper's grid, hat2: 2 Hz: %.3f BL/s, tail %.3f m, St %.2f, yaw %.2f; 3 Hz: %.3f BL/s, tail %.3f m, St %.2f, yaw %.2f\n",
+              r[0].speed_bl, r[0].tail_pp, r[0].strouhal, r[0].heading_pp, r[1].speed_bl, r[1].tail_pp, r[1].strouhal, r[1].heading_pp);
+  EXPECT_GT(r[0].speed_bl, 0.05);
+  EXPECT_GT(r[1].speed_bl, 0.05);
+  EXPECT_GT(r[1].speed_bl, r[0].speed_bl);
+}
+
 // Hand experiments (README "Why the fish did not swim"): env SWIM_F, SWIM_KP, SWIM_KD, SWIM_DAMP,
 // SWIM_T, SWIM_CELLS (nx,ny,nz), SWIM_MARKERS, SWIM_RELAX, SWIM_SPONGE, SWIM_DX, SWIM_DT,
 // SWIM_ROOT (free | fixed | towed | heave), SWIM_HEAVE (m), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
@@ -138,6 +160,7 @@ TEST(Long, SwimExperiment) {
               "force_y rms %.4f N, slip %.4f m/s\n",
               root.c_str(), joints.c_str(), c.frequency, r.speed_bl, r.tail_pp, r.strouhal, r.heading_pp, r.force_x, r.force_y_rms,
               r.slip_rms);
+  std::printf("  tail link: slip rms %.4f m/s, marker speed rms %.4f m/s\n", r.tail_slip_rms, r.tail_speed_rms);
   if (c.root == Root::Heave) std::printf("  heave: in-phase mass %.4f kg (body %.4f kg)\n", r.heave_mass, r.body_mass);
   for (std::size_t j = 0; j < r.joint_pp.size(); ++j)
     std::printf("  joint %zu: achieved pp %.4f rad, commanded pp %.4f rad\n", j, r.joint_pp[j], r.joint_target_pp[j]);

@@ -72,3 +72,32 @@ TEST(SwimmingValidation, TowedStraightFishStaysSymmetric) {
   EXPECT_LT(r.force_y_rms, 0.01 * std::abs(r.force_x));
   EXPECT_LT(r.slip_rms, 0.01);
 }
+
+// Lateral added mass of the straight fish heaved sideways (y = 1 cm sin(2 pi 2 Hz t), root and
+// joints prescribed): the fluid force in phase with the acceleration, as a mass. The diffuse
+// interface makes the water feel a body thicker than the real one by about the kernel's half
+// width, so the 2-point hat (support 2 cells) must load the fish less than Peskin's 4-point kernel
+// (support 4): measured 3.28 kg against 4.87 kg (README, session 4). Bounds: the hat at least 20%
+// below Peskin's (measured 33%), and both above the smooth-body value, body 0.55 kg + slender-body
+// sum of rho pi (h/2)^2 ds 0.94 kg = 1.5 kg (a smeared interface only adds fluid, it cannot
+// remove the body's own).
+TEST(SwimmingValidation, NarrowerKernelLowersLateralAddedMass) {
+  double mass[2] = {0, 0};
+  const char* kernels[2] = {"peskin4", "hat2"};
+  for (int k = 0; k < 2; ++k) {
+    SwimCase c;
+    c.root = Root::Heave;
+    c.joints = Joints::Straight;
+    c.heave_amplitude = 0.01;
+    c.cells = {64, 32, 16};  // a shorter box than the swimming cases: the fish does not travel
+    c.seconds = 1.5;         // the last second (2 periods) is averaged
+    c.coupler = {{"kernel", std::string(kernels[k])}};
+    const SwimResult r = swim_case(c);
+    ASSERT_TRUE(r.finite);
+    mass[k] = r.heave_mass;
+    std::printf("heave added mass, %s: %.3f kg (body %.3f kg)\n", kernels[k], r.heave_mass, r.body_mass);
+  }
+  EXPECT_LT(mass[1], 0.8 * mass[0]);
+  EXPECT_GT(mass[1], 1.5);
+  EXPECT_GT(mass[0], 1.5);
+}
