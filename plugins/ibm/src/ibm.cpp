@@ -101,7 +101,7 @@ void Markers::resize(std::size_t n) {
 Schema ibm_schema() {
   Schema s;
   s.string("kernel", "peskin4",
-           "discrete delta kernel: Peskin's 4-point, Roma's 3-point or the 2-point linear hat (host fields only, for now)")
+           "discrete delta kernel: Peskin's 4-point, Roma's 3-point or the 2-point linear hat")
       .choices({"peskin4", "roma3", "hat2"});
   s.integer("iterations", "1", 1, "direct-forcing passes per step (more than 1: multi-direct forcing)").range(1, 50);
   s.boolean("normalize", true,
@@ -137,10 +137,6 @@ Ibm::Ibm(const Config& config, const Context& context) {
 }
 
 void Ibm::attach(FluidSolver& fluid, std::span<Body* const> bodies) {
-  // The CUDA kernels take the kernel as `bool peskin` (Peskin 4 or Roma 3): the hat would run as
-  // Roma's kernel there. Refused until ibm_cuda.cu passes delta.hpp's kernel id.
-  if (kernel_ == Kernel::Hat2 && fluid.velocity().space == MemorySpace::Device)
-    throw Error("ibm: kernel = \"hat2\" runs on host fields only (lbm_cpu); on lbm_cuda choose peskin4 or roma3");
   fluid_ = &fluid;
   prev_us_.clear();
   bodies_.assign(bodies.begin(), bodies.end());
