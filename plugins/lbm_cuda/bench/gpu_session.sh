@@ -7,7 +7,8 @@
 # the plugin's default shape), SWEEP_CASES (bench cases the sweep runs), GPU_TEST_FILTER,
 # IBM_TEST_FILTER, BUILD_DIR, REGISTER_SWEEP (OFF: build only the default register budgets).
 # The bench runs twice: every case at the plugin's default launch shape, then the sweep (block x
-# budget) over SWEEP_CASES; per case the best (block, registers) is printed with MLUPS and fraction.
+# budget) over SWEEP_CASES; per case the best (block, registers) is printed with MLUPS and fraction;
+# then the cache hints (BENCH_HINTS, HINT_CASES; BENCH_HINTS=0 skips) at the default shapes.
 set -uo pipefail
 out="${OUT:-$PWD/gpu-out}"
 logs="$PWD/gpu-logs"
@@ -63,6 +64,13 @@ if [[ -n "${BENCH_REGS:-48,56,64,72,80,96,128}" && "${BENCH_REGS:-x}" != "0" ]];
        END { for (i = 1; i <= n; ++i) { c = order[i];
                printf "BEST %-36s %5s %4s %8s %6s | default %5s %4s %8s\n", c, bb[c], br[c], best[c], bf[c], db[c], dr[c], dm[c] } }' \
       "$logs/bench_default.txt" "$logs/bench.txt"
+  save
+fi
+# 3. Cache hints of the interior accesses (bit 0 loads, bit 1 stores evict-first) at the default shapes.
+if [[ "${BENCH_HINTS:-0,1,2,3}" != "0" ]]; then
+  hint_args=(); for c in ${HINT_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q19_fp32_les_force_fields_paper}; do hint_args+=(--case "$c"); done
+  timeout 120 "$bench" --steps "$steps" --regs 0 --hints "${BENCH_HINTS:-0,1,2,3}" "${hint_args[@]}" > "$logs/bench_hints.jsonl" 2> "$logs/bench_hints.txt"
+  echo "bench (cache hints, default shapes) rc=$?"; grep -v "^  " "$logs/bench_hints.txt"
   save
 fi
 

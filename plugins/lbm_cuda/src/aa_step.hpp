@@ -52,6 +52,21 @@ struct Storage<float> {
   static constexpr const char* name = "fp32";
   RHEO_HD static RHEO_LBM_INLINE float load(const float* p) { return *p; }
   RHEO_HD static RHEO_LBM_INLINE void store(float* p, float v) { *p = v; }
+  // The same values with the evict-first cache hint (ld/st.global.cs) on the GPU.
+  RHEO_HD static RHEO_LBM_INLINE float load_streaming(const float* p) {
+#ifdef __CUDA_ARCH__
+    return __ldcs(p);
+#else
+    return *p;
+#endif
+  }
+  RHEO_HD static RHEO_LBM_INLINE void store_streaming(float* p, float v) {
+#ifdef __CUDA_ARCH__
+    __stcs(p, v);
+#else
+    *p = v;
+#endif
+  }
 };
 
 template <>
@@ -61,6 +76,20 @@ struct Storage<__half> {
   static constexpr float kInverseScale = 1.0f / 32768.0f;
   RHEO_HD static RHEO_LBM_INLINE float load(const __half* p) { return __half2float(*p) * kInverseScale; }
   RHEO_HD static RHEO_LBM_INLINE void store(__half* p, float v) { *p = __float2half_rn(v * kScale); }
+  RHEO_HD static RHEO_LBM_INLINE float load_streaming(const __half* p) {
+#ifdef __CUDA_ARCH__
+    return __half2float(__ldcs(p)) * kInverseScale;
+#else
+    return load(p);
+#endif
+  }
+  RHEO_HD static RHEO_LBM_INLINE void store_streaming(__half* p, float v) {
+#ifdef __CUDA_ARCH__
+    __stcs(p, __float2half_rn(v * kScale));
+#else
+    store(p, v);
+#endif
+  }
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -74,6 +103,9 @@ struct StepArgs {
   float* velocity = nullptr;     // 3 * cells: force-corrected velocity, lattice units
   unsigned cells = 0;
   bool all_fields = false;       // write density/velocity of every cell (else boundary cells only)
+  // Cache hints of the interior form's population accesses (a tuning knob, values unchanged):
+  // bit 0 loads, bit 1 stores with evict-first (ld/st.global.cs); one uniform branch each.
+  unsigned cache_hints = 0;
   lbm::BoxBoundary box{};
   lbm::CollisionParams collision{};
   float inlet[27] = {};          // shifted equilibrium at (rho 1, inflow velocity)
@@ -196,9 +228,12 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
 
   // Gather: PULL reads f*_i(x - c_i) at (x - c_i, opp(i)); in place reads (x, i).
   float f[Q];
-  RHEO_UNROLL
-  for (int i = 0; i < Q; ++i) {
-    f[i] = St::load(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
+  if (a.cache_hints & 1u) {
+    RHEO_UNROLL
+    for (int i = 0; i < Q; ++i) f[i] = St::load_streaming(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
+  } else {
+    RHEO_UNROLL
+    for (int i = 0; i < Q; ++i) f[i] = St::load(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
   }
 
   float fx = 0.0f, fy = 0.0f, fz = 0.0f;
@@ -217,9 +252,13 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
   }
 
   // Scatter: PULL writes f*_i(x) to (x + c_i, i); in place writes f*_opp(i)(x) to (x, i).
-  RHEO_UNROLL
-  for (int i = 0; i < Q; ++i) {
-    St::store(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
+  if (a.cache_hints & 2u) {
+    RHEO_UNROLL
+    for (int i = 0; i < Q; ++i)
+      St::store_streaming(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
+  } else {
+    RHEO_UNROLL
+    for (int i = 0; i < Q; ++i) St::store(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
   }
 }
 
@@ -384,6 +423,73 @@ enum class CellForm { Interior, YzInterior, General };
 RHEO_HD RHEO_LBM_INLINE CellForm cell_form(const lbm::BoxBoundary& box, int x, int y, int z) {
   if (is_interior(box, x, y, z)) return CellForm::Interior;
   return is_yz_interior(box, y, z) ? CellForm::YzInterior : CellForm::General;
+}
+
+// p = q d + r with 0 <= r < d, without a division per thread: q from the high half of p m with
+// m = floor((2^32 - 1) / d) (the same for every thread of a launch), which is q or q - 1 for
+// p < 2^24 (the deficit is below 2 p / 2^32 < 1), fixed by one remainder test. The plugin
+// refuses planes of 2^24 cells or more.
+RHEO_HD RHEO_LBM_INLINE void divide_plane_index(unsigned p, unsigned d, int& r_out, int& q_out) {
+  const unsigned m = 0xffffffffu / d;
+#ifdef __CUDA_ARCH__
+  unsigned q = __umulhi(p, m);
+#else
+  unsigned q = unsigned((static_cast<unsigned long long>(p) * m) >> 32);
+#endif
+  unsigned r = p - q * d;
+  if (r >= d) {
+    ++q;
+    r -= d;
+  }
+  r_out = int(r);
+  q_out = int(q);
+}
+
+// The step kernel's thread mapping (step_impl.cuh), in pieces the kernel calls in its own branch
+// order (a form is chosen before the interior form's registers are allocated). In a plane with
+// interior cells (1 <= z <= nz - 2, nx, ny >= 3), thread p of the plane (p < nx ny) takes:
+// p < (nx-2)(ny-2): the interior cells row by row (x = 1 + p mod (nx-2): coalesced along x); the
+// next 2 nx: the rows y = 0 and y = ny - 1; the last 2 (ny - 2): the x-edge cells x = 0 and nx - 1
+// of the interior rows. (nx-2)(ny-2) + 2 nx + 2 (ny-2) = nx ny: a bijection, which
+// map_plane_thread() composes for tests/test_aa_pattern.cpp (with the forms against cell_form()).
+// The planes z = 0 and nz - 1 go row by row, general form. Only one warp per plane mixes forms.
+RHEO_HD RHEO_LBM_INLINE bool plane_has_interior(const lbm::BoxBoundary& box, int z) {
+  return box.n[0] >= 3 && box.n[1] >= 3 && z >= 1 && z + 1 < box.n[2];
+}
+RHEO_HD RHEO_LBM_INLINE unsigned interior_threads(const lbm::BoxBoundary& box) {
+  return unsigned(box.n[0] - 2) * unsigned(box.n[1] - 2);
+}
+RHEO_HD RHEO_LBM_INLINE void interior_thread_cell(const lbm::BoxBoundary& box, unsigned p, int& x, int& y) {
+  divide_plane_index(p, unsigned(box.n[0] - 2), x, y);
+  ++x;
+  ++y;
+}
+// Rim thread e = p - interior_threads(): true for the x-edge cells of interior rows (the
+// y-z-interior form), false for the rows y = 0 and ny - 1 (general form).
+RHEO_HD RHEO_LBM_INLINE bool rim_thread_cell(const lbm::BoxBoundary& box, unsigned e, int& x, int& y) {
+  const unsigned nx = unsigned(box.n[0]);
+  if (e >= 2 * nx) {
+    e -= 2 * nx;
+    y = 1 + int(e >> 1);
+    x = (e & 1u) ? int(nx) - 1 : 0;
+    return true;
+  }
+  y = e < nx ? 0 : box.n[1] - 1;
+  x = int(e < nx ? e : e - nx);
+  return false;
+}
+
+RHEO_HD RHEO_LBM_INLINE CellForm map_plane_thread(const lbm::BoxBoundary& box, unsigned p, int z, int& x, int& y) {
+  if (!plane_has_interior(box, z)) {
+    divide_plane_index(p, unsigned(box.n[0]), x, y);
+    return CellForm::General;
+  }
+  const unsigned inner = interior_threads(box);
+  if (p < inner) {
+    interior_thread_cell(box, p, x, y);
+    return CellForm::Interior;
+  }
+  return rim_thread_cell(box, p - inner, x, y) ? CellForm::YzInterior : CellForm::General;
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>

@@ -105,6 +105,7 @@ StepArgs<S> LbmCuda::args(S* f) const {
   a.velocity = velocity_.data();
   a.cells = unsigned(params_.cell_count());
   a.all_fields = fields_every_step_;
+  a.cache_hints = cache_hints_;
   a.box = box_;
   a.collision = collision_;
   for (int i = 0; i < 27; ++i) a.inlet[i] = inlet_[i];
@@ -255,6 +256,11 @@ void LbmCuda::write_fields(const std::filesystem::path& file) {
 }
 
 void LbmCuda::synchronize() { RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_)); }
+
+void LbmCuda::set_cache_hints(unsigned hints) {
+  if (hints > 3) throw Error("lbm_cuda: cache hints " + std::to_string(hints) + " must be 0..3 (bit 0 loads, bit 1 stores)");
+  cache_hints_ = hints;
+}
 
 LaunchShape LbmCuda::launch_shape() const {
   if (shape_set_) return shape_;

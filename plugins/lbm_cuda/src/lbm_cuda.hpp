@@ -50,6 +50,10 @@ class LbmCuda final : public FluidSolver {
   // it is called the step uses default_launch_shape() of the lattice, storage and force use.
   void set_launch_shape(unsigned threads, unsigned max_registers);
   LaunchShape launch_shape() const;
+  // Cache hints of the step's interior population accesses (aa_step.hpp StepArgs::cache_hints:
+  // bit 0 loads, bit 1 stores evict-first); 0, the default, is plain loads and stores.
+  void set_cache_hints(unsigned hints);
+  unsigned cache_hints() const { return cache_hints_; }
   // Bytes one step moves per cell with the current settings (populations, force, fields).
   double bytes_per_cell() const;
 
@@ -77,7 +81,8 @@ class LbmCuda final : public FluidSolver {
   DeviceBuffer<float> velocity_;  // 3 * cells
   DeviceBuffer<unsigned long long> health_;
   LaunchShape shape_{};
-  bool shape_set_ = false;  // set_launch_shape() was called: shape_ instead of the default
+  bool shape_set_ = false;
+  unsigned cache_hints_ = 0;  // set_launch_shape() was called: shape_ instead of the default
 
   std::int64_t steps_ = 0;
   bool force_used_ = false;         // force() was handed out: steps read the force field from then on

@@ -9,22 +9,6 @@
 
 namespace rheo::lbm_cuda {
 
-// p = q d + r with 0 <= r < d, without a division per thread: q from the high half of p m with
-// m = floor((2^32 - 1) / d) (the same for every thread), which is q or q - 1 for p < 2^24 (the
-// deficit is below 2 p / 2^32), fixed by one remainder test. The plugin refuses planes of 2^24
-// cells or more.
-RHEO_LBM_INLINE __device__ void divide_plane_index(unsigned p, unsigned d, int& r_out, int& q_out) {
-  const unsigned m = 0xffffffffu / d;
-  unsigned q = __umulhi(p, m);
-  unsigned r = p - q * d;
-  if (r >= d) {
-    ++q;
-    r -= d;
-  }
-  r_out = int(r);
-  q_out = int(q);
-}
-
 // The boundary forms, out of line: their register needs (links, ranks, outflow values) do not
 // enter the allocation of the interior form, which almost every cell runs; at a low budget they
 // may spill, but only rim cells call them. __grid_constant__ lets them read the kernel's
@@ -34,42 +18,31 @@ __device__ __noinline__ void update_rim_cell(const StepArgs<S>& a, unsigned cell
   update_cell_general<VS, S, M, LES, FORCE, PULL, YZ_INTERIOR>(a, cell, x, y, z);
 }
 
-// Thread mapping: blockIdx.y = z; within a plane of nx ny cells, thread p of the plane. In a
-// plane with interior cells (1 <= z <= nz - 2, nx, ny >= 3), threads [0, (nx-2)(ny-2)) take the
-// interior cells row by row (x = 1 + p mod (nx-2), coalesced along x), the next 2 nx the rows
-// y = 0 and y = ny - 1 (general form), the last 2 (ny - 2) the x-edge cells x = 0 and nx - 1 of the
-// interior rows (the form with constant y/z links): (nx-2)(ny-2) + 2 nx + 2 (ny-2) = nx ny. Only
-// one warp per plane mixes forms. The planes z = 0 and nz - 1 run the general form, row by row.
-// Each cell is one thread's, whatever kernel or order runs it: the AA pattern is race-free per
-// cell (aa_step.hpp), so the forms may share a launch in any arrangement.
+// Thread mapping: blockIdx.y = z; thread p of the plane gets its cell and form as
+// map_plane_thread() (aa_step.hpp) says: interior cells first, row by row, then the rim. The
+// branches are taken here, in this order, with the interior form first: folding the mapping into
+// one call that returns the form (map_plane_thread() itself) costs the FP16 kernels 12-60 B of
+// spills at 48-56 registers (ptxas, CUDA 13.0). Each cell is one thread's, whatever order runs
+// it: the AA pattern is race-free per cell (aa_step.hpp).
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, int REGS>
 __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S> a) {
-  const unsigned nx = unsigned(a.box.n[0]), ny = unsigned(a.box.n[1]), nxy = nx * ny;
+  const unsigned nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
   const unsigned p = blockIdx.x * blockDim.x + threadIdx.x;
   if (p >= nxy) return;
   const int z = int(blockIdx.y);
   const unsigned cell_of_plane = unsigned(z) * nxy;
   int x, y;
-  const bool interior_plane = nx >= 3 && ny >= 3 && z >= 1 && z + 1 < a.box.n[2];
-  if (interior_plane) {
-    const unsigned inner_x = nx - 2, inner = inner_x * (ny - 2);
+  if (plane_has_interior(a.box, z)) {
+    const unsigned inner = interior_threads(a.box);
     if (p < inner) {
-      divide_plane_index(p, inner_x, x, y);
-      ++x;
-      ++y;
+      interior_thread_cell(a.box, p, x, y);
       update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
       return;
     }
-    unsigned e = p - inner;
-    if (e >= 2 * nx) {
-      e -= 2 * nx;
-      y = 1 + int(e >> 1);
-      x = (e & 1u) ? int(nx) - 1 : 0;
+    if (rim_thread_cell(a.box, p - inner, x, y)) {
       update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
       return;
     }
-    y = e < nx ? 0 : int(ny) - 1;
-    x = int(e < nx ? e : e - nx);
   } else {
     divide_plane_index(p, nx, x, y);
   }
