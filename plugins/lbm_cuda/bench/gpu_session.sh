@@ -8,7 +8,8 @@
 # IBM_TEST_FILTER, BUILD_DIR, REGISTER_SWEEP (OFF: build only the default register budgets).
 # The bench runs twice: every case at the plugin's default launch shape, then the sweep (block x
 # budget) over SWEEP_CASES; per case the best (block, registers) is printed with MLUPS and fraction;
-# then the cache hints (BENCH_HINTS, HINT_CASES; BENCH_HINTS=0 skips) at the default shapes.
+# then the cache hints x thread mapping (BENCH_HINTS, BENCH_MAPPINGS, HINT_CASES; both 0 skips) at
+# the default shapes.
 set -uo pipefail
 out="${OUT:-$PWD/gpu-out}"
 logs="$PWD/gpu-logs"
@@ -66,11 +67,13 @@ if [[ -n "${BENCH_REGS:-48,56,64,72,80,96,128}" && "${BENCH_REGS:-x}" != "0" ]];
       "$logs/bench_default.txt" "$logs/bench.txt"
   save
 fi
-# 3. Cache hints of the interior accesses (bit 0 loads, bit 1 stores evict-first) at the default shapes.
-if [[ "${BENCH_HINTS:-0,1,2,3}" != "0" ]]; then
+# 3. Cache hints of the interior accesses (bit 0 loads, bit 1 stores evict-first) x thread mapping
+#    (0 packed, 1 row-aligned) at the default shapes.
+if [[ "${BENCH_HINTS:-0,1,2,3}" != "0" || "${BENCH_MAPPINGS:-0,1}" != "0" ]]; then
   hint_args=(); for c in ${HINT_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q19_fp32_les_force_fields_paper}; do hint_args+=(--case "$c"); done
-  timeout 120 "$bench" --steps "$steps" --regs 0 --hints "${BENCH_HINTS:-0,1,2,3}" "${hint_args[@]}" > "$logs/bench_hints.jsonl" 2> "$logs/bench_hints.txt"
-  echo "bench (cache hints, default shapes) rc=$?"; grep -v "^  " "$logs/bench_hints.txt"
+  timeout 120 "$bench" --steps "$steps" --regs 0 --hints "${BENCH_HINTS:-0,1,2,3}" \
+    --mapping "${BENCH_MAPPINGS:-0,1}" "${hint_args[@]}" > "$logs/bench_hints.jsonl" 2> "$logs/bench_hints.txt"
+  echo "bench (cache hints x mapping, default shapes) rc=$?"; grep -v "^  " "$logs/bench_hints.txt"
   save
 fi
 

@@ -106,6 +106,9 @@ struct StepArgs {
   // Cache hints of the interior form's population accesses (a tuning knob, values unchanged):
   // bit 0 loads, bit 1 stores with evict-first (ld/st.global.cs); one uniform branch each.
   unsigned cache_hints = 0;
+  // Thread mapping of the step kernel (map_plane_thread()): false: interior cells packed row by
+  // row; true: interior rows at their plane-linear position (warps aligned as the rows are).
+  bool row_aligned = false;
   lbm::BoxBoundary box{};
   lbm::CollisionParams collision{};
   float inlet[27] = {};          // shifted equilibrium at (rho 1, inflow velocity)
@@ -446,23 +449,39 @@ RHEO_HD RHEO_LBM_INLINE void divide_plane_index(unsigned p, unsigned d, int& r_o
 }
 
 // The step kernel's thread mapping (step_impl.cuh), in pieces the kernel calls in its own branch
-// order (a form is chosen before the interior form's registers are allocated). In a plane with
-// interior cells (1 <= z <= nz - 2, nx, ny >= 3), thread p of the plane (p < nx ny) takes:
-// p < (nx-2)(ny-2): the interior cells row by row (x = 1 + p mod (nx-2): coalesced along x); the
-// next 2 nx: the rows y = 0 and y = ny - 1; the last 2 (ny - 2): the x-edge cells x = 0 and nx - 1
-// of the interior rows. (nx-2)(ny-2) + 2 nx + 2 (ny-2) = nx ny: a bijection, which
-// map_plane_thread() composes for tests/test_aa_pattern.cpp (with the forms against cell_form()).
-// The planes z = 0 and nz - 1 go row by row, general form. Only one warp per plane mixes forms.
+// order (the form is chosen before the interior form's code). In a plane with interior cells
+// (1 <= z <= nz - 2, nx, ny >= 3), thread p of the plane takes, in the packed mapping:
+//   p < (nx-2)(ny-2): the interior cells row by row (x = 1 + p mod (nx-2), coalesced along x);
+// in the row-aligned mapping (StepArgs::row_aligned):
+//   p < nx (ny-2): cell x = p mod nx of row y = 1 + p / nx, the plane-linear position, so warps
+//   start where rows do (aligned sectors when 32 divides nx); the threads at x = 0 and nx - 1
+//   return at once (their cells are the rim's);
+// then, either way, the next 2 nx threads the rows y = 0 and y = ny - 1, and the last 2 (ny - 2)
+// the x-edge cells x = 0 and nx - 1 of the interior rows. Every cell is taken by exactly one
+// thread (map_plane_thread() composes the pieces for tests/test_aa_pattern.cpp, which checks
+// that and the forms). The planes z = 0 and nz - 1 go row by row, general form; only one or two
+// warps per plane mix forms.
 RHEO_HD RHEO_LBM_INLINE bool plane_has_interior(const lbm::BoxBoundary& box, int z) {
   return box.n[0] >= 3 && box.n[1] >= 3 && z >= 1 && z + 1 < box.n[2];
 }
-RHEO_HD RHEO_LBM_INLINE unsigned interior_threads(const lbm::BoxBoundary& box) {
-  return unsigned(box.n[0] - 2) * unsigned(box.n[1] - 2);
+RHEO_HD RHEO_LBM_INLINE unsigned interior_threads(const lbm::BoxBoundary& box, bool row_aligned) {
+  return unsigned(row_aligned ? box.n[0] : box.n[0] - 2) * unsigned(box.n[1] - 2);
 }
-RHEO_HD RHEO_LBM_INLINE void interior_thread_cell(const lbm::BoxBoundary& box, unsigned p, int& x, int& y) {
-  divide_plane_index(p, unsigned(box.n[0] - 2), x, y);
-  ++x;
+// Threads the launch gives each plane (the most any plane needs).
+RHEO_HD RHEO_LBM_INLINE unsigned plane_threads(const lbm::BoxBoundary& box, bool row_aligned) {
+  const unsigned nxy = unsigned(box.n[0]) * unsigned(box.n[1]);
+  const bool any_interior = box.n[0] >= 3 && box.n[1] >= 3 && box.n[2] >= 3;
+  return nxy + (row_aligned && any_interior ? 2u * unsigned(box.n[1] - 2) : 0u);
+}
+// False for a thread with no interior cell (row-aligned mapping, x = 0 or nx - 1).
+RHEO_HD RHEO_LBM_INLINE bool interior_thread_cell(const lbm::BoxBoundary& box, unsigned p, bool row_aligned, int& x,
+                                                  int& y) {
+  // One division either way (a second one inlined costs the FP16 kernels spills at 56 registers).
+  const int skip = row_aligned ? 0 : 1;
+  divide_plane_index(p, unsigned(box.n[0] - 2 + 2 * (1 - skip)), x, y);
+  x += skip;
   ++y;
+  return x >= 1 && x + 1 < box.n[0];
 }
 // Rim thread e = p - interior_threads(): true for the x-edge cells of interior rows (the
 // y-z-interior form), false for the rows y = 0 and ny - 1 (general form).
@@ -479,17 +498,23 @@ RHEO_HD RHEO_LBM_INLINE bool rim_thread_cell(const lbm::BoxBoundary& box, unsign
   return false;
 }
 
-RHEO_HD RHEO_LBM_INLINE CellForm map_plane_thread(const lbm::BoxBoundary& box, unsigned p, int z, int& x, int& y) {
+// The cell and form of thread p of plane z; false when the thread has no cell.
+RHEO_HD RHEO_LBM_INLINE bool map_plane_thread(const lbm::BoxBoundary& box, unsigned p, int z, bool row_aligned, int& x,
+                                              int& y, CellForm& form) {
+  if (p >= plane_threads(box, row_aligned)) return false;
   if (!plane_has_interior(box, z)) {
+    if (p >= unsigned(box.n[0]) * unsigned(box.n[1])) return false;
     divide_plane_index(p, unsigned(box.n[0]), x, y);
-    return CellForm::General;
+    form = CellForm::General;
+    return true;
   }
-  const unsigned inner = interior_threads(box);
+  const unsigned inner = interior_threads(box, row_aligned);
   if (p < inner) {
-    interior_thread_cell(box, p, x, y);
-    return CellForm::Interior;
+    form = CellForm::Interior;
+    return interior_thread_cell(box, p, row_aligned, x, y);
   }
-  return rim_thread_cell(box, p - inner, x, y) ? CellForm::YzInterior : CellForm::General;
+  form = rim_thread_cell(box, p - inner, x, y) ? CellForm::YzInterior : CellForm::General;
+  return true;
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>

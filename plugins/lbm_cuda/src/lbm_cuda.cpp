@@ -106,6 +106,7 @@ StepArgs<S> LbmCuda::args(S* f) const {
   a.cells = unsigned(params_.cell_count());
   a.all_fields = fields_every_step_;
   a.cache_hints = cache_hints_;
+  a.row_aligned = row_aligned_;
   a.box = box_;
   a.collision = collision_;
   for (int i = 0; i < 27; ++i) a.inlet[i] = inlet_[i];

@@ -19,31 +19,32 @@ __device__ __noinline__ void update_rim_cell(const StepArgs<S>& a, unsigned cell
 }
 
 // Thread mapping: blockIdx.y = z; thread p of the plane gets its cell and form as
-// map_plane_thread() (aa_step.hpp) says: interior cells first, row by row, then the rim. The
-// branches are taken here, in this order, with the interior form first: folding the mapping into
-// one call that returns the form (map_plane_thread() itself) costs the FP16 kernels 12-60 B of
-// spills at 48-56 registers (ptxas, CUDA 13.0). Each cell is one thread's, whatever order runs
-// it: the AA pattern is race-free per cell (aa_step.hpp).
+// map_plane_thread() (aa_step.hpp) says: interior cells first (packed, or at their row-aligned
+// positions), then the rim. The branches are taken here, in this order, with the interior form
+// first: folding the mapping into one call that returns the form (as map_plane_thread() does)
+// cost the FP16 kernels 12-60 B of spills at 48-56 registers (ptxas, CUDA 13.0). Each cell is one
+// thread's, whatever order runs it: the AA pattern is race-free per cell (aa_step.hpp).
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, int REGS>
 __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S> a) {
   const unsigned nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
   const unsigned p = blockIdx.x * blockDim.x + threadIdx.x;
-  if (p >= nxy) return;
   const int z = int(blockIdx.y);
   const unsigned cell_of_plane = unsigned(z) * nxy;
   int x, y;
   if (plane_has_interior(a.box, z)) {
-    const unsigned inner = interior_threads(a.box);
+    const unsigned inner = interior_threads(a.box, a.row_aligned);
     if (p < inner) {
-      interior_thread_cell(a.box, p, x, y);
+      if (!interior_thread_cell(a.box, p, a.row_aligned, x, y)) return;
       update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
       return;
     }
+    if (p >= plane_threads(a.box, a.row_aligned)) return;
     if (rim_thread_cell(a.box, p - inner, x, y)) {
       update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
       return;
     }
   } else {
+    if (p >= nxy) return;
     divide_plane_index(p, nx, x, y);
   }
   update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
@@ -51,8 +52,8 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, int REGS>
 void launch_step_kernel(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
-  const unsigned plane = unsigned(a.box.n[0]) * unsigned(a.box.n[1]);
-  const dim3 blocks((plane + shape.block - 1) / shape.block, unsigned(a.box.n[2]));
+  const unsigned threads = plane_threads(a.box, a.row_aligned);
+  const dim3 blocks((threads + shape.block - 1) / shape.block, unsigned(a.box.n[2]));
   step_kernel<VS, S, M, LES, FORCE, PULL, REGS><<<blocks, shape.block, 0, stream>>>(a);
   RHEO_CUDA_CHECK_LAUNCH();
 }

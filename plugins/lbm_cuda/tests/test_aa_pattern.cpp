@@ -217,7 +217,7 @@ TEST(AaPattern, StorageRoundTrip) {
 
 // The step kernel's thread mapping (map_plane_thread(), whose pieces step_kernel calls): every
 // thread of every plane gets a distinct cell of the box, all cells are covered, and the form it
-// runs is one the tests above check against the pull step for that cell: the general form
+// runs is one the tests above check against the pull step for that cell (both mappings): the general form
 // anywhere, the y-z form only where is_yz_interior(), the interior form exactly on the interior
 // cells. Where nx, ny >= 3 it is cell_form()'s choice (boxes thinner than 3 along x or y run the
 // general form throughout). Boxes: the ones above, thin ones, and rows longer than a warp.
@@ -227,35 +227,40 @@ TEST(AaPattern, KernelThreadMappingCoversEveryCellOnceInItsForm) {
   for (const std::array<int, 3>& n : {std::array<int, 3>{3, 3, 3}, {2, 5, 4}, {5, 2, 4}, {1, 1, 1},
                                       {70, 9, 3}, {33, 34, 6}})
     sizes.push_back(n);
-  for (const std::array<int, 3>& n : sizes) {
-    SCOPED_TRACE(std::to_string(n[0]) + "x" + std::to_string(n[1]) + "x" + std::to_string(n[2]));
-    lbm::BoxBoundary box{};
-    for (int a = 0; a < 3; ++a) box.n[a] = n[a];
-    const unsigned nxy = unsigned(n[0] * n[1]);
-    std::vector<int> hits(std::size_t(nxy) * std::size_t(n[2]), 0);
-    int interior_threads_seen = 0, mismatched_forms = 0, out_of_box = 0;
-    for (int z = 0; z < n[2]; ++z)
-      for (unsigned p = 0; p < nxy; ++p) {
-        int x = -1, y = -1;
-        const CellForm form = map_plane_thread(box, p, z, x, y);
-        if (x < 0 || x >= n[0] || y < 0 || y >= n[1]) {
-          ++out_of_box;
-          continue;
+  for (const bool row_aligned : {false, true})
+    for (const std::array<int, 3>& n : sizes) {
+      SCOPED_TRACE(std::to_string(n[0]) + "x" + std::to_string(n[1]) + "x" + std::to_string(n[2]) +
+                   (row_aligned ? " row-aligned" : " packed"));
+      lbm::BoxBoundary box{};
+      for (int a = 0; a < 3; ++a) box.n[a] = n[a];
+      const unsigned nxy = unsigned(n[0] * n[1]);
+      std::vector<int> hits(std::size_t(nxy) * std::size_t(n[2]), 0);
+      int interior_threads_seen = 0, mismatched_forms = 0, out_of_box = 0;
+      // Threads past plane_threads() are launched (whole blocks) and must find no cell.
+      const unsigned launched = plane_threads(box, row_aligned) + 40;
+      for (int z = 0; z < n[2]; ++z)
+        for (unsigned p = 0; p < launched; ++p) {
+          int x = -1, y = -1;
+          CellForm form = CellForm::General;
+          if (!map_plane_thread(box, p, z, row_aligned, x, y, form)) continue;
+          if (x < 0 || x >= n[0] || y < 0 || y >= n[1]) {
+            ++out_of_box;
+            continue;
+          }
+          ++hits[std::size_t(z) * nxy + std::size_t(y) * std::size_t(n[0]) + std::size_t(x)];
+          const bool admissible = form == CellForm::General ? !is_interior(box, x, y, z)
+                                  : form == CellForm::YzInterior ? is_yz_interior(box, y, z) && !is_interior(box, x, y, z)
+                                                                 : is_interior(box, x, y, z);
+          const bool as_host = form == cell_form(box, x, y, z) || n[0] < 3 || n[1] < 3;
+          mismatched_forms += admissible && as_host ? 0 : 1;
+          interior_threads_seen += form == CellForm::Interior ? 1 : 0;
         }
-        ++hits[std::size_t(z) * nxy + std::size_t(y) * std::size_t(n[0]) + std::size_t(x)];
-        const bool admissible = form == CellForm::General ? !is_interior(box, x, y, z)
-                                : form == CellForm::YzInterior ? is_yz_interior(box, y, z) && !is_interior(box, x, y, z)
-                                                               : is_interior(box, x, y, z);
-        const bool as_host = form == cell_form(box, x, y, z) || n[0] < 3 || n[1] < 3;
-        mismatched_forms += admissible && as_host ? 0 : 1;
-        interior_threads_seen += form == CellForm::Interior ? 1 : 0;
-      }
-    EXPECT_EQ(out_of_box, 0);
-    EXPECT_EQ(mismatched_forms, 0);
-    EXPECT_EQ(std::count(hits.begin(), hits.end(), 1), std::ptrdiff_t(hits.size()));
-    const int interior = std::max(n[0] - 2, 0) * std::max(n[1] - 2, 0) * std::max(n[2] - 2, 0);
-    EXPECT_EQ(interior_threads_seen, interior);
-  }
+      EXPECT_EQ(out_of_box, 0);
+      EXPECT_EQ(mismatched_forms, 0);
+      EXPECT_EQ(std::count(hits.begin(), hits.end(), 1), std::ptrdiff_t(hits.size()));
+      const int interior = std::max(n[0] - 2, 0) * std::max(n[1] - 2, 0) * std::max(n[2] - 2, 0);
+      EXPECT_EQ(interior_threads_seen, interior);
+    }
 }
 
 // divide_plane_index() (multiply-high with a remainder fix-up) against integer division over
