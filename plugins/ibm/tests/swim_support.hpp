@@ -14,6 +14,7 @@ namespace rheo::ibm::test {
 
 struct SwimResult {
   double speed_bl = 0;      // mean forward speed over the last second, body lengths / s
+  double speed_previous_bl = 0;  // the same over the window before it (steadiness: equal when the speed is steady)
   double tail_pp = 0;       // tail peak-to-peak lateral excursion over the last second, m
   double strouhal = 0;      // f A / U
   double final_x = 0;
@@ -142,7 +143,7 @@ inline SwimResult swim_case(const SwimCase& c) {
   std::size_t tail_samples = 0;
   std::int32_t tail_link = 0;
   for (std::size_t i = 0; i < m0.count; ++i) tail_link = std::max(tail_link, m0.link[i]);
-  double x_start = 0, ymin = 1e9, ymax = -1e9, hmin = 1e9, hmax = -1e9, fx = 0, fy2 = 0, slip = 0;
+  double x_previous = 0, x_start = 0, ymin = 1e9, ymax = -1e9, hmin = 1e9, hmax = -1e9, fx = 0, fy2 = 0, slip = 0;
   const std::size_t nj = joints.size();
   std::vector<double> jmin(nj, 1e9), jmax(nj, -1e9), tmin(nj, 1e9), tmax(nj, -1e9);
   SwimResult r;
@@ -152,6 +153,7 @@ inline SwimResult swim_case(const SwimCase& c) {
     const auto target = tasks::gait::joint_targets(gp, length, joints, t);
     body->set_joint_torques(tasks::gait::pd_torques(gp, target, st.joint_positions, st.joint_velocities, effort));
     if (i == steps - window) x_start = body->state().root.position.x();
+    if (i == steps - 2 * window) x_previous = body->state().root.position.x();
     s.step();
     if (i >= steps - window) {
       const MarkerView m = body->markers();
@@ -225,6 +227,7 @@ inline SwimResult swim_case(const SwimCase& c) {
   r.finite = std::isfinite(r.final_x);
   const double U = (r.final_x - x_start) / c.window;
   r.speed_bl = U / length;
+  r.speed_previous_bl = steps >= 2 * window ? (x_start - x_previous) / c.window / length : 0.0;
   r.tail_pp = ymax - ymin;
   r.heading_pp = hmax - hmin;
   r.strouhal = U > 0 ? c.frequency * r.tail_pp / U : 0.0;

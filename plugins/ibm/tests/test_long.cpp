@@ -124,7 +124,8 @@ TEST(Long, SwimmingPapersGridHat2) {
 // SWIM_ROOT (free | fixed | towed | heave), SWIM_HEAVE (m), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
 // SWIM_AMP, SWIM_ITER, SWIM_THICK, SWIM_COUPLING (implicit | explicit), SWIM_VERBOSE (print every N steps),
 // SWIM_COLLISION, SWIM_LES, SWIM_NU, SWIM_CSMAG (fluid keys), SWIM_TWOSTEP (0: one-step prediction), SWIM_PROFILE,
-// SWIM_INSET (fish marker_inset, m), SWIM_KERNEL (peskin4 | roma3 | hat2).
+// SWIM_INSET (fish marker_inset, m), SWIM_KERNEL (peskin4 | roma3 | hat2), SWIM_WINDOW (s, averaging window; the
+// speed over the window before it is printed too).
 TEST(Long, SwimExperiment) {
   auto env = [](const char* k, double d) { const char* v = std::getenv(k); return v ? std::atof(v) : d; };
   auto envs = [](const char* k, const char* d) { const char* v = std::getenv(k); return std::string(v ? v : d); };
@@ -155,7 +156,9 @@ TEST(Long, SwimExperiment) {
   c.tow_speed = env("SWIM_TOW", 0.0);
   c.profile = env("SWIM_PROFILE", 0) != 0;
   c.body_extra = {{"marker_inset", env("SWIM_INSET", 0.0)}};
+  c.window = env("SWIM_WINDOW", 1.0);
   const SwimResult r = swim_case(c);
+  std::printf("  speed over the window before the last: %.3f BL/s\n", r.speed_previous_bl);
   std::printf("experiment: root %s joints %s f %.1f: %.3f BL/s, tail %.4f m, St %.3f, head yaw pp %.3f rad, force_x %.5f N, "
               "force_y rms %.4f N, slip %.4f m/s\n",
               root.c_str(), joints.c_str(), c.frequency, r.speed_bl, r.tail_pp, r.strouhal, r.heading_pp, r.force_x, r.force_y_rms,
@@ -164,4 +167,22 @@ TEST(Long, SwimExperiment) {
   if (c.root == Root::Heave) std::printf("  heave: in-phase mass %.4f kg (body %.4f kg)\n", r.heave_mass, r.body_mass);
   for (std::size_t j = 0; j < r.joint_pp.size(); ++j)
     std::printf("  joint %zu: achieved pp %.4f rad, commanded pp %.4f rad\n", j, r.joint_pp[j], r.joint_target_pp[j]);
+}
+
+// Hand experiment on the fixed sphere at Re 100 (drag_support.hpp): env SPHERE_N (cells/D, 8),
+// SPHERE_INSET (cells, 0.5), SPHERE_KERNEL (peskin4 | roma3 | hat2), SPHERE_RELAX (0.3),
+// SPHERE_LENGTH / SPHERE_WIDTH / SPHERE_UPSTREAM (diameters; 12 / 6 / 3.5: the CI case's box).
+TEST(Long, SphereDragExperiment) {
+  auto env = [](const char* k, double d) { const char* v = std::getenv(k); return v ? std::atof(v) : d; };
+  SphereDragCase c;
+  c.cells_per_diameter = int(env("SPHERE_N", 8));
+  c.inset_cells = env("SPHERE_INSET", 0.5);
+  c.length = env("SPHERE_LENGTH", 12);
+  c.width = env("SPHERE_WIDTH", 6);
+  c.upstream = env("SPHERE_UPSTREAM", 3.5);
+  const char* kernel = std::getenv("SPHERE_KERNEL");
+  c.coupler = {{"relaxation", env("SPHERE_RELAX", 0.3)}, {"kernel", std::string(kernel ? kernel : "peskin4")}};
+  const SphereDragResult r = sphere_drag(c);
+  std::printf("sphere experiment: kernel %s, %d cells/D, inset %.2f cells: Cd %.4f (previous window %.4f), slip %.3g m/s\n",
+              kernel ? kernel : "peskin4", c.cells_per_diameter, c.inset_cells, r.cd, r.cd_previous, r.slip_rms);
 }
