@@ -269,10 +269,6 @@ __device__ inline void finish_blocks(const double* partial, int count, double* o
 constexpr int kLanes = delta::kStencilLanes;
 constexpr int kLaneThreads = 256;                     // lane kernels: 16 markers per block
 constexpr int kLaneMarkers = kLaneThreads / kLanes;
-template <class Visit>
-__device__ inline void for_lane_cells(int kind, const Dims& g, double X, double Y, double Z, int lane, Visit&& visit) {
-  delta::for_lane_cells(kind, g.nx, g.ny, g.nz, X, Y, Z, lane, visit);
-}
 __device__ inline double lane_sum(double v) {
   for (int o = kLanes / 2; o > 0; o >>= 1) v += __shfl_xor_sync(0xffffffffu, v, o, kLanes);
   return v;
@@ -297,44 +293,113 @@ struct Tile {
   int lo[3], hi[3];
 };
 
-// Lane 0 of each marker puts its stencil (and `comps` values) in the tile; returns the number of
-// cells of the block's box (clipped to the grid), or -1 when it is larger than kTileMaxCells.
-// Every thread of the block must call it (barriers).
-__device__ inline long long tile_load(int kind, const Dims& g, Tile& t, bool active, double X, double Y, double Z, const double* v,
-                                      int comps) {
-  const int lane = int(threadIdx.x) % kLanes, local = int(threadIdx.x) / kLanes;
+// One marker's stencil as its 16 lanes see it: lane l < 12 evaluates weight l % 4 of axis l / 4
+// (x, y, z) once (tile::weight, the expressions of delta::stencil), and every lane takes the 4 x
+// weights and its row's y and z weights by shuffles: one kernel evaluation per lane instead of
+// 12 (the session-4 profile: the lane kernels were bound by their double-precision weights). The
+// same weights and products as delta::for_lane_cells, so the same sums. Every lane of the warp
+// must call it (shuffles), active or not.
+struct LaneRow {
+  int first[3];       // the stencil's first cell per axis
+  int y, z;           // this lane's row (y offset lane % 4, z offset lane / 4)
+  bool ok;            // the row exists: inside the support and the grid
+  double wx[4], wyz;  // the x weights; wy * wz of the row
+  double own;         // this lane's weight (axis lane / 4, index lane % 4; 0 on lanes 12-15)
+};
+__device__ inline LaneRow lane_row(int kind, const Dims& g, double X, double Y, double Z, int lane) {
+  LaneRow r;
+  r.first[0] = tile::first_cell(kind, X);
+  r.first[1] = tile::first_cell(kind, Y);
+  r.first[2] = tile::first_cell(kind, Z);
+  const int axis = lane >> 2, j = lane & 3;
+  const double P = axis == 0 ? X : axis == 1 ? Y : Z;
+  const int first = axis == 0 ? r.first[0] : axis == 1 ? r.first[1] : r.first[2];
+  r.own = axis < 3 ? tile::weight(kind, P, first, j) : 0.0;
+  for (int a = 0; a < 4; ++a) r.wx[a] = __shfl_sync(0xffffffffu, r.own, a, kLanes);
+  const int b = lane & 3, c = lane >> 2;
+  const double wy = __shfl_sync(0xffffffffu, r.own, 4 + b, kLanes), wz = __shfl_sync(0xffffffffu, r.own, 8 + c, kLanes);
+  r.wyz = wy * wz;
+  const int support = tile::support_of_kind(kind);
+  r.y = r.first[1] + b;
+  r.z = r.first[2] + c;
+  r.ok = b < support && c < support && r.y >= 0 && r.y < g.ny && r.z >= 0 && r.z < g.nz;
+  return r;
+}
+// visit(index, weight) for the cells of this lane's row (as delta::for_lane_cells).
+template <class Visit>
+__device__ inline void for_row_cells(int kind, const Dims& g, const LaneRow& r, Visit&& visit) {
+  if (!r.ok) return;
+  const int support = tile::support_of_kind(kind);
+  const unsigned long long row = (unsigned long long)g.nx * ((unsigned long long)r.y + (unsigned long long)g.ny * (unsigned long long)r.z);
+#pragma unroll
+  for (int a = 0; a < 4; ++a) {
+    if (a >= support) break;
+    const int x = r.first[0] + a;
+    if (x < 0 || x >= g.nx) continue;
+    visit(row + (unsigned long long)x, r.wx[a] * r.wyz);
+  }
+}
+
+// Starts a tile: resets the box (every thread of the block calls it: barriers).
+__device__ inline void tile_begin(Tile& t) {
   __syncthreads();  // earlier readers of the tile are done
   if (threadIdx.x < 3) {
     t.lo[threadIdx.x] = 0x7fffffff;
     t.hi[threadIdx.x] = -0x7fffffff;
   }
   __syncthreads();
-  if (lane == 0) {
-    tile::Marker& k = t.mk[local];
-    if (active) {
-      const int n[3] = {g.nx, g.ny, g.nz};
-      int lo[3], hi[3];
-      tile::load(kind, n, X, Y, Z, k, lo, hi);
-      for (int a = 0; a < 3; ++a) {
-        atomicMin(&t.lo[a], lo[a]);
-        atomicMax(&t.hi[a], hi[a]);
-      }
-      for (int d = 0; d < comps; ++d) k.v[d] = v[d];
-    } else {
-      k.first[0] = k.first[1] = k.first[2] = tile::kNowhere;
-    }
-  }
+}
+// The box's cell count after every marker has added its stencil, or -1 when it is larger than
+// kTileMaxCells (every thread calls it).
+__device__ inline int tile_cells(const Tile& t) {
   __syncthreads();
   const long long bx = (long long)t.hi[0] - t.lo[0] + 1, by = (long long)t.hi[1] - t.lo[1] + 1, bz = (long long)t.hi[2] - t.lo[2] + 1;
   if (bx <= 0 || by <= 0 || bz <= 0) return 0;
   const long long cells = bx * by * bz;
-  return cells > kTileMaxCells ? -1 : cells;
+  return cells > kTileMaxCells ? -1 : int(cells);
+}
+__device__ inline void tile_extend(Tile& t, int kind, const Dims& g, const int first[3]) {
+  const int n[3] = {g.nx, g.ny, g.nz};
+  const int support = tile::support_of_kind(kind);
+#pragma unroll
+  for (int a = 0; a < 3; ++a) {
+    atomicMin(&t.lo[a], max(first[a], 0));
+    atomicMax(&t.hi[a], min(first[a] + support - 1, n[a] - 1));
+  }
+}
+
+// Each marker's lanes put its stencil (from its lane row) and `comps` values (lane 0's) in the
+// tile; returns tile_cells().
+__device__ inline int tile_load(int kind, const Dims& g, Tile& t, bool active, const LaneRow& r, int lane, const double* v, int comps) {
+  tile_begin(t);
+  tile::Marker& k = t.mk[threadIdx.x / kLanes];
+  if (active) {
+    if (lane < 12) k.w[lane >> 2][lane & 3] = r.own;
+    if (lane == 0) {
+#pragma unroll
+      for (int a = 0; a < 3; ++a) k.first[a] = r.first[a];
+      for (int d = 0; d < comps; ++d) k.v[d] = v[d];
+      tile_extend(t, kind, g, r.first);
+    }
+  } else if (lane == 0) {
+    k.first[0] = k.first[1] = k.first[2] = tile::kNowhere;
+  }
+  return tile_cells(t);
+}
+// Only the box of the markers' stencils at (X, Y, Z) (for clearing); returns tile_cells().
+__device__ inline int tile_box(int kind, const Dims& g, Tile& t, bool active, double X, double Y, double Z, int lane) {
+  tile_begin(t);
+  if (active && lane == 0) {
+    const int first[3] = {tile::first_cell(kind, X), tile::first_cell(kind, Y), tile::first_cell(kind, Z)};
+    tile_extend(t, kind, g, first);
+  }
+  return tile_cells(t);
 }
 
 // Each box cell: the sum over the block's markers (in order) of w * v, one atomic per component.
 template <int C>
-__device__ inline void tile_add(int kind, const Dims& g, const Tile& t, long long cells, float* field) {
-  for (long long c = threadIdx.x; c < cells; c += blockDim.x) {
+__device__ inline void tile_add(int kind, const Dims& g, const Tile& t, int cells, float* field) {
+  for (int c = int(threadIdx.x); c < cells; c += int(blockDim.x)) {
     int x, y, z;
     tile::box_cell(t.lo, t.hi, c, x, y, z);
     double acc[C];
@@ -347,14 +412,16 @@ __device__ inline void tile_add(int kind, const Dims& g, const Tile& t, long lon
 // Zero every box cell of `comps` components (the box covers the block's stencils; where no
 // stencil reaches, the field already holds 0: callers clear only fields that hold nothing but
 // this path's spreading).
-__device__ inline void tile_zero(const Dims& g, const Tile& t, long long cells, float* field, int comps) {
-  for (long long c = threadIdx.x; c < cells; c += blockDim.x) {
+__device__ inline void tile_zero(const Dims& g, const Tile& t, int cells, float* field, int comps) {
+  for (int c = int(threadIdx.x); c < cells; c += int(blockDim.x)) {
     int x, y, z;
     tile::box_cell(t.lo, t.hi, c, x, y, z);
     const std::size_t idx = std::size_t(x) + std::size_t(g.nx) * (std::size_t(y) + std::size_t(g.ny) * std::size_t(z));
     for (int d = 0; d < comps; ++d) field[std::size_t(d) * g.stride + idx] = 0.0f;
   }
 }
+
+__device__ inline double lane0(double v) { return __shfl_sync(0xffffffffu, v, 0, kLanes); }
 
 // Positions by skinning, predicted momentum m* = I[u + f/2], the volumes spread for the overlap.
 __global__ void rig_predict_kernel(int kind, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* u,
@@ -364,8 +431,9 @@ __global__ void rig_predict_kernel(int kind, Dims g, Frames frames, Rig rig, Rig
   int lane;
   marker_lane(i, lane);
   const bool active = i < rig.n;
-  double X = 0, Y = 0, Z = 0, acc[6] = {0, 0, 0, 0, 0, 0};
-  if (active) {
+  // Lane 0 skins the marker, its lanes take the position.
+  double X = 0, Y = 0, Z = 0;
+  if (active && lane == 0) {
     double x[3] = {0, 0, 0};
     for (int s = 0; s < 2; ++s) {
       const int k = rig.link[2 * i + s];
@@ -374,13 +442,19 @@ __global__ void rig_predict_kernel(int kind, Dims g, Frames frames, Rig rig, Rig
     X = (x[0] - sc.origin[0]) / sc.dx;
     Y = (x[1] - sc.origin[1]) / sc.dx;
     Z = (x[2] - sc.origin[2]) / sc.dx;
-    for_lane_cells(kind, g, X, Y, Z, lane, [&](unsigned long long idx, double w) {
+  }
+  X = lane0(X);
+  Y = lane0(Y);
+  Z = lane0(Z);
+  const LaneRow r = lane_row(kind, g, X, Y, Z, lane);
+  double acc[6] = {0, 0, 0, 0, 0, 0};
+  if (active)
+    for_row_cells(kind, g, r, [&](unsigned long long idx, double w) {
       for (int d = 0; d < 3; ++d) {
         acc[d] += w * double(u[std::size_t(d) * g.stride + idx]);
         acc[3 + d] += w * double(f[std::size_t(d) * g.stride + idx]);
       }
     });
-  }
   for (int j = 0; j < 6; ++j) acc[j] = lane_sum(acc[j]);
   if (active && lane == 0) {
     m.Xp[i] = m.X[i];
@@ -401,11 +475,11 @@ __global__ void rig_predict_kernel(int kind, Dims g, Frames frames, Rig rig, Rig
   }
   if (!scratch) return;  // uniform over the grid: no barrier skipped by part of a block
   const double dV = active ? rig.dV[i] : 0.0;
-  const long long cells = tile ? tile_load(kind, g, sh, active, X, Y, Z, &dV, 1) : -1;
+  const int cells = tile ? tile_load(kind, g, sh, active, r, lane, &dV, 1) : -1;
   if (cells >= 0) {
     tile_add<1>(kind, g, sh, cells, scratch);
   } else if (active) {
-    for_lane_cells(kind, g, X, Y, Z, lane, [&](unsigned long long idx, double w) { atomicAdd(&scratch[idx], float(w * dV)); });
+    for_row_cells(kind, g, r, [&](unsigned long long idx, double w) { atomicAdd(&scratch[idx], float(w * dV)); });
   }
 }
 
@@ -419,47 +493,65 @@ __global__ void rig_overlap_kernel(int kind, Dims g, RigMarkers m, std::size_t n
   marker_lane(i, lane);
   const bool active = i < n;
   double s = 0;
-  if (active && scratch)
-    for_lane_cells(kind, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) { s += w * double(scratch[idx]); });
+  if (scratch) {  // uniform over the grid
+    const LaneRow r = lane_row(kind, g, active ? m.X[i] : 0.0, active ? m.Y[i] : 0.0, active ? m.Z[i] : 0.0, lane);
+    if (active) for_row_cells(kind, g, r, [&](unsigned long long idx, double w) { s += w * double(scratch[idx]); });
+  }
   s = lane_sum(s);
   if (active && lane == 0) m.S[i] = scratch ? s : 1.0;
   if (!f) return;  // uniform over the grid
   const double Xp = active ? m.Xp[i] : 0.0, Yp = active ? m.Yp[i] : 0.0, Zp = active ? m.Zp[i] : 0.0;
-  const long long cells = tile ? tile_load(kind, g, sh, active, Xp, Yp, Zp, nullptr, 0) : -1;
+  const int cells = tile ? tile_box(kind, g, sh, active, Xp, Yp, Zp, lane) : -1;
   if (cells >= 0) {
     tile_zero(g, sh, cells, f, 3);
-  } else if (active) {
-    for_lane_cells(kind, g, Xp, Yp, Zp, lane, [&](unsigned long long idx, double) {
-      for (int d = 0; d < 3; ++d) f[std::size_t(d) * g.stride + idx] = 0.0f;
-    });
+  } else {  // uniform over the block
+    const LaneRow r = lane_row(kind, g, Xp, Yp, Zp, lane);
+    if (active)
+      for_row_cells(kind, g, r, [&](unsigned long long idx, double) {
+        for (int d = 0; d < 3; ++d) f[std::size_t(d) * g.stride + idx] = 0.0f;
+      });
   }
 }
 
 // Attached fluid mass mu = relaxation rho dx^3 dV / S with velocity u*, reduced per link
-// (skinning::add_attached), one marker per thread: partial[block][link][16], summed by the last
-// block into out.
+// (skinning::add_attached): one marker per thread, both its pieces computed once; per link a
+// fixed shuffle tree per warp, the warps in order (partial[block][link][16]), the blocks by the
+// last block (finish_blocks) into out.
 __global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales sc, double* partial, double* out, unsigned* ticket,
                                   volatile unsigned* flag, unsigned seq) {
-  __shared__ double shared[kRigWarps][skinning::kAttachedDoubles];
-  for (int k = 0; k < rig.links; ++k) {
-    double v[skinning::kAttachedDoubles];
-    for (int j = 0; j < skinning::kAttachedDoubles; ++j) v[j] = 0.0;
-    // This thread's markers in index order (grid-stride), then the block's fixed tree.
-    for (std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x; i < rig.n; i += std::size_t(gridDim.x) * blockDim.x) {
-      if (rig.link[2 * i] != k && rig.link[2 * i + 1] != k) continue;
-      const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
-      const double mu = sc.relaxation * sc.cell_mass * rig.dV[i] / s;
-      const double ustar[3] = {m.us[i] * sc.vs, m.vs[i] * sc.vs, m.ws[i] * sc.vs};
-      for (int p = 0; p < 2; ++p)
-        if (rig.link[2 * i + p] == k)
-          skinning::add_attached(&frames.f[k * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * p], mu * rig.weight[2 * i + p], ustar, v);
-    }
-    block_sum<skinning::kAttachedDoubles>(v, shared);
-    if (threadIdx.x == 0)
-      for (int j = 0; j < skinning::kAttachedDoubles; ++j)
-        partial[(std::size_t(blockIdx.x) * rig.links + k) * skinning::kAttachedDoubles + j] = v[j];
+  constexpr int A = skinning::kAttachedDoubles;
+  __shared__ double shared[kRigWarps][kMaxLinks * A];
+  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  double p0[A], p1[A];
+#pragma unroll
+  for (int j = 0; j < A; ++j) p0[j] = p1[j] = 0.0;
+  int k0 = -1, k1 = -1;
+  if (i < rig.n) {
+    const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
+    const double mu = sc.relaxation * sc.cell_mass * rig.dV[i] / s;
+    const double ustar[3] = {m.us[i] * sc.vs, m.vs[i] * sc.vs, m.ws[i] * sc.vs};
+    k0 = rig.link[2 * i];
+    k1 = rig.link[2 * i + 1];
+    if (k0 >= 0) skinning::add_attached(&frames.f[k0 * skinning::kFrameDoubles], &rig.offset[6 * i], mu * rig.weight[2 * i], ustar, p0);
+    if (k1 >= 0) skinning::add_attached(&frames.f[k1 * skinning::kFrameDoubles], &rig.offset[6 * i + 3], mu * rig.weight[2 * i + 1], ustar, p1);
   }
-  finish_blocks(partial, rig.links * skinning::kAttachedDoubles, out, ticket, -1, flag, seq);
+  const int lane = threadIdx.x & 31, warp = threadIdx.x >> 5;
+  for (int k = 0; k < rig.links; ++k) {
+#pragma unroll
+    for (int j = 0; j < A; ++j) {
+      double v = (k0 == k ? p0[j] : 0.0) + (k1 == k ? p1[j] : 0.0);
+      for (int o = 16; o > 0; o >>= 1) v += __shfl_down_sync(0xffffffffu, v, o);
+      if (lane == 0) shared[warp][k * A + j] = v;
+    }
+  }
+  __syncthreads();
+  const int count = rig.links * A;
+  for (int j = int(threadIdx.x); j < count; j += int(blockDim.x)) {
+    double sum = shared[0][j];
+    for (int w = 1; w < kRigWarps; ++w) sum += shared[w][j];
+    partial[std::size_t(blockIdx.x) * std::size_t(count) + std::size_t(j)] = sum;
+  }
+  finish_blocks(partial, count, out, ticket, -1, flag, seq);
 }
 
 // Targets U_i by skinning the end-of-step frames, F = relaxation (U - m*) / S, spread F dV; the
@@ -470,8 +562,9 @@ __global__ void rig_force_kernel(int kind, Dims g, Frames end, Rig rig, RigMarke
   int lane;
   marker_lane(i, lane);
   const bool active = i < rig.n;
-  double X = 0, Y = 0, Z = 0, v[3] = {0, 0, 0};
-  if (active) {
+  const double X = active ? m.X[i] : 0.0, Y = active ? m.Y[i] : 0.0, Z = active ? m.Z[i] : 0.0;
+  double v[3] = {0, 0, 0};
+  if (active && lane == 0) {
     double u[3] = {0, 0, 0};
     for (int s = 0; s < 2; ++s) {
       const int k = rig.link[2 * i + s];
@@ -480,26 +573,23 @@ __global__ void rig_force_kernel(int kind, Dims g, Frames end, Rig rig, RigMarke
     const double U[3] = {u[0] / sc.vs, u[1] / sc.vs, u[2] / sc.vs};
     const double s = m.S[i] > 1e-12 ? m.S[i] : 1.0;
     const double F[3] = {sc.relaxation * (U[0] - m.us[i]) / s, sc.relaxation * (U[1] - m.vs[i]) / s, sc.relaxation * (U[2] - m.ws[i]) / s};
-    if (lane == 0) {
-      m.U[i] = U[0];
-      m.V[i] = U[1];
-      m.W[i] = U[2];
-      m.Fx[i] = F[0];
-      m.Fy[i] = F[1];
-      m.Fz[i] = F[2];
-    }
+    m.U[i] = U[0];
+    m.V[i] = U[1];
+    m.W[i] = U[2];
+    m.Fx[i] = F[0];
+    m.Fy[i] = F[1];
+    m.Fz[i] = F[2];
     const double dV = rig.dV[i];
     for (int d = 0; d < 3; ++d) v[d] = F[d] * dV;
-    X = m.X[i];
-    Y = m.Y[i];
-    Z = m.Z[i];
   }
-  const long long cells = tile ? tile_load(kind, g, sh, active, X, Y, Z, v, 3) : -1;
+  for (int d = 0; d < 3; ++d) v[d] = lane0(v[d]);
+  const LaneRow r = lane_row(kind, g, X, Y, Z, lane);
+  const int cells = tile ? tile_load(kind, g, sh, active, r, lane, v, 3) : -1;
   if (cells >= 0) {
     tile_add<3>(kind, g, sh, cells, f);
     if (scratch) tile_zero(g, sh, cells, scratch, 1);
   } else if (active) {
-    for_lane_cells(kind, g, X, Y, Z, lane, [&](unsigned long long idx, double w) {
+    for_row_cells(kind, g, r, [&](unsigned long long idx, double w) {
       for (int d = 0; d < 3; ++d) atomicAdd(&f[std::size_t(d) * g.stride + idx], float(w * v[d]));
       if (scratch) scratch[idx] = 0.0f;
     });
@@ -512,9 +602,10 @@ __global__ void rig_slip_kernel(int kind, Dims g, RigMarkers m, std::size_t n, c
   int lane;
   marker_lane(i, lane);
   const bool active = i < n;
+  const LaneRow r = lane_row(kind, g, active ? m.X[i] : 0.0, active ? m.Y[i] : 0.0, active ? m.Z[i] : 0.0, lane);
   double c[3] = {0, 0, 0};
   if (active)
-    for_lane_cells(kind, g, m.X[i], m.Y[i], m.Z[i], lane, [&](unsigned long long idx, double w) {
+    for_row_cells(kind, g, r, [&](unsigned long long idx, double w) {
       for (int d = 0; d < 3; ++d) c[d] += w * double(f[std::size_t(d) * g.stride + idx]);
     });
   for (int d = 0; d < 3; ++d) c[d] = lane_sum(c[d]);
@@ -797,12 +888,14 @@ bool Ibm::exchange_device_rig() {
   sc.cell_mass = grid.density * grid.dx * grid.dx * grid.dx;
   sc.relaxation = relaxation_;
   sc.to_newton = grid.force_density_scale() * grid.dx * grid.dx * grid.dx;
-  // Reductions: one marker per thread, at most 64 blocks (the last block sums their partials).
-  const unsigned blocks = std::min(64u, unsigned((n + kRigThreads - 1) / kRigThreads));
+  // Reductions: one marker per thread (attach; the wrench reduction: at most 64 blocks, grid
+  // stride), the last block sums the blocks' partials.
+  const unsigned attach_blocks = unsigned((n + kRigThreads - 1) / kRigThreads);
+  const unsigned blocks = std::min(64u, attach_blocks);
   const unsigned lane_blocks = unsigned((n * kLanes + kLaneThreads - 1) / kLaneThreads);  // kLanes threads per marker
   const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
   double* attach_partial = dev.partial.p;
-  double* wrench_partial = dev.partial.p + std::size_t(blocks) * per_block;
+  double* wrench_partial = dev.partial.p + std::size_t(attach_blocks) * per_block;
   double* attached = dev.mapped;  // links x 16 (dev.mapped + 512: the wrench sums, finish_device_step)
   float* scratch = normalize_ ? dev.scratch.p : nullptr;
 
@@ -828,7 +921,7 @@ bool Ibm::exchange_device_rig() {
   rig_overlap_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, m, n, scratch, selective_clear ? f.data : nullptr, dev.tile);
   dev.record(Device::kOverlapped, stream);
   const unsigned seq = ++dev.seq;
-  rig_attach_kernel<<<blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p,
+  rig_attach_kernel<<<attach_blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p,
                                                         dev.poll ? dev.flag_device : nullptr, seq);
   dev.record(Device::kAttached, stream);
   check(cudaGetLastError(), "launch");

@@ -11,6 +11,21 @@ namespace rheo::ibm::tile {
 
 RHEO_IBM_HD inline int support_of_kind(int kind) { return delta::support_of(kind); }
 
+// delta::stencil(kind, P) one weight at a time (the GPU's lanes each evaluate one of a marker's
+// 12 weights and share them): the first cell, and weight j (0 where j is past the support), the
+// same expressions as delta::stencil, so the same bits (tested against it on the host).
+RHEO_IBM_HD inline int first_cell(int kind, double P) {
+  return kind == delta::kPeskin4 ? int(floor(P)) - 1 : kind == delta::kHat2 ? int(floor(P)) : int(floor(P + 0.5)) - 1;
+}
+RHEO_IBM_HD inline double weight(int kind, double P, int first, int j) {
+  if (kind == delta::kPeskin4) return delta::peskin4(P - double(first + j));
+  if (kind == delta::kHat2) {
+    const double t = P - double(first);
+    return j == 0 ? 1.0 - t : j == 1 ? t : 0.0;
+  }
+  return j < 3 ? delta::roma3(P - double(first + j)) : 0.0;
+}
+
 // One marker's stencil along x, y, z and the values it spreads (up to 3 components).
 struct Marker {
   int first[3];
@@ -51,12 +66,13 @@ RHEO_IBM_HD inline bool cell_sum(int kind, const Marker* markers, int count, int
   return hit;
 }
 
-// Cell c (0 .. box cells) of the box lo..hi, x fastest.
-RHEO_IBM_HD inline void box_cell(const int lo[3], const int hi[3], long long c, int& x, int& y, int& z) {
-  const long long bx = hi[0] - lo[0] + 1, by = hi[1] - lo[1] + 1;
-  x = lo[0] + int(c % bx);
-  y = lo[1] + int((c / bx) % by);
-  z = lo[2] + int(c / (bx * by));
+// Cell c (0 .. box cells) of the box lo..hi, x fastest (32-bit: boxes hold at most a few
+// thousand cells).
+RHEO_IBM_HD inline void box_cell(const int lo[3], const int hi[3], int c, int& x, int& y, int& z) {
+  const int bx = hi[0] - lo[0] + 1, by = hi[1] - lo[1] + 1;
+  x = lo[0] + c % bx;
+  y = lo[1] + (c / bx) % by;
+  z = lo[2] + c / (bx * by);
 }
 
 }  // namespace rheo::ibm::tile

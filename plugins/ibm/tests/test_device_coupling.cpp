@@ -288,7 +288,7 @@ TEST(DeviceCouplingHost, TileSpreadingEqualsStencilSpreading) {
       const long long cells = bx > 0 && by > 0 && bz > 0 ? bx * by * bz : 0;
       for (long long cell = 0; cell < cells; ++cell) {
         int x, y, z;
-        tile::box_cell(lo, hi, cell, x, y, z);
+        tile::box_cell(lo, hi, int(cell), x, y, z);
         ASSERT_TRUE(x >= 0 && x < n[0] && y >= 0 && y < n[1] && z >= 0 && z < n[2]) << "a box cell outside the grid";
         double acc[3];
         if (!tile::cell_sum<3>(kind, markers.data(), kMarkers, x, y, z, acc)) continue;
@@ -296,5 +296,21 @@ TEST(DeviceCouplingHost, TileSpreadingEqualsStencilSpreading) {
         ASSERT_TRUE(tiled.emplace(idx, std::array<double, 3>{acc[0], acc[1], acc[2]}).second) << "a box cell visited twice";
       }
       ASSERT_EQ(tiled, reference) << "kernel " << kind << ", trial " << trial << (cluster ? " (cluster)" : " (scattered)");
+    }
+}
+
+// The GPU lanes' one-weight-at-a-time stencil (tile::first_cell, tile::weight) gives exactly
+// delta::stencil's first cell and weights, every kernel, positions inside and outside the grid.
+TEST(DeviceCouplingHost, LaneWeightsEqualTheStencil) {
+  using namespace rheo::ibm;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-3.0, 300.0);
+  for (const int kind : {delta::kPeskin4, delta::kRoma3, delta::kHat2})
+    for (int trial = 0; trial < 20000; ++trial) {
+      const double P = trial < 8 ? double(trial) - 2.0 + (trial % 2 ? 0.5 : 0.0) : u(rng);  // integers and half-integers too
+      const delta::Stencil1 s = delta::stencil(kind, P);
+      const int first = tile::first_cell(kind, P);
+      ASSERT_EQ(first, s.first) << "kernel " << kind << " at " << P;
+      for (int j = 0; j < 4; ++j) ASSERT_EQ(tile::weight(kind, P, first, j), s.w[j]) << "kernel " << kind << " at " << P << ", weight " << j;
     }
 }

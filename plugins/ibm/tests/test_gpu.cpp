@@ -215,7 +215,7 @@ std::unique_ptr<CostScene> cost_scene(bool device_markers) {
 TEST(Gpu, CouplingCostAtPapersResolution) {
   SKIP_WITHOUT_GPU();
   const CostVariant variants[] = {{"per-marker path", false, nullptr, nullptr, nullptr},
-                                  {"markers on the device, atomics, body order, stream sync (session 3)", true, "atomic", "0", "sync"},
+                                  {"markers on the device, atomics, body order, stream sync (session 3's spreading and wait)", true, "atomic", "0", "sync"},
                                   {"markers on the device, atomics, Morton order, stream sync", true, "atomic", "1", "sync"},
                                   {"markers on the device, block tiles, Morton order, stream sync", true, nullptr, nullptr, "sync"},
                                   {"markers on the device, block tiles, Morton order, polled flag (default)", true, nullptr, nullptr, nullptr}};
