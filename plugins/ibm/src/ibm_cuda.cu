@@ -205,27 +205,6 @@ struct Scales {
   double origin[3], dx, vs, cell_mass, relaxation, to_newton;
 };
 
-// Sum of v over the block in a fixed order (lane tree, then warps in order): thread 0 gets it.
-// The warps' partials are summed by N threads in parallel, each over the warps in order.
-template <int N>
-__device__ inline void block_sum(double* v, double (*shared)[N]) {
-  const int lane = threadIdx.x & 31, warp = threadIdx.x >> 5;
-  for (int j = 0; j < N; ++j)
-    for (int o = 16; o > 0; o >>= 1) v[j] += __shfl_down_sync(0xffffffffu, v[j], o);
-  if (lane == 0)
-    for (int j = 0; j < N; ++j) shared[warp][j] = v[j];
-  __syncthreads();
-  if (threadIdx.x < N) {
-    double s = shared[0][threadIdx.x];
-    for (int w = 1; w < kRigWarps; ++w) s += shared[w][threadIdx.x];
-    shared[0][threadIdx.x] = s;  // only this thread reads column threadIdx.x
-  }
-  __syncthreads();
-  if (threadIdx.x == 0)
-    for (int j = 0; j < N; ++j) v[j] = shared[0][j];
-  __syncthreads();
-}
-
 // The last block to finish sums the blocks' partials (count values each) into out: one warp per
 // value, lane l over blocks l, l + 32, ..., then the lanes' fixed tree (deterministic). Values
 // mode_minmax_from and the next one take the minimum and the maximum instead of the sum. When
@@ -620,58 +599,59 @@ __global__ void rig_slip_kernel(int kind, Dims g, RigMarkers m, std::size_t n, c
 // per thread.
 constexpr int kWrenchDoubles = 6;
 __global__ void rig_wrench_kernel(Frames frames, Rig rig, RigMarkers m, Scales sc, double* partial, double* out, unsigned* ticket) {
-  __shared__ double shared[kRigWarps][kWrenchDoubles];
-  __shared__ double shared1[kRigWarps][1];
-  __shared__ double shared_min[kRigWarps], shared_max[kRigWarps];
-  const int count = rig.links * kWrenchDoubles + 3;
-  const std::size_t first = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x, stride = std::size_t(gridDim.x) * blockDim.x;
+  // One marker per thread (its main link's piece), per-link warp trees, the warps in order, the
+  // blocks by the last block: the same fixed-order scheme as rig_attach_kernel.
+  constexpr int W = kWrenchDoubles;
+  __shared__ double shared[kRigWarps][kMaxLinks * W + 3];
+  const std::size_t i = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+  double v[W] = {0, 0, 0, 0, 0, 0};
   double slip2 = 0, smin = 1e300, smax = -1e300;
-  for (std::size_t i = first; i < rig.n; i += stride) {
-    slip2 += m.slip2[i];
-    smin = fmin(smin, m.S[i]);
-    smax = fmax(smax, m.S[i]);
-  }
-  double* mine = partial + std::size_t(blockIdx.x) * std::size_t(count);
-  for (int k = 0; k < rig.links; ++k) {
-    double v[kWrenchDoubles] = {0, 0, 0, 0, 0, 0};
-    for (std::size_t i = first; i < rig.n; i += stride) {
-      if (rig.link[2 * i] != k) continue;
+  int k0 = -1;
+  if (i < rig.n) {
+    slip2 = m.slip2[i];
+    smin = smax = m.S[i];
+    k0 = rig.link[2 * i];
+    if (k0 >= 0) {
       const double c = -sc.to_newton * rig.dV[i];
       const double on_body[3] = {c * m.Fx[i], c * m.Fy[i], c * m.Fz[i]};
-      const double* o = &frames.f[k * skinning::kFrameDoubles + skinning::kOrigin];
+      const double* o = &frames.f[k0 * skinning::kFrameDoubles + skinning::kOrigin];
       const double arm[3] = {sc.origin[0] + m.X[i] * sc.dx - o[0], sc.origin[1] + m.Y[i] * sc.dx - o[1], sc.origin[2] + m.Z[i] * sc.dx - o[2]};
-      v[0] += on_body[0];
-      v[1] += on_body[1];
-      v[2] += on_body[2];
-      v[3] += arm[1] * on_body[2] - arm[2] * on_body[1];
-      v[4] += arm[2] * on_body[0] - arm[0] * on_body[2];
-      v[5] += arm[0] * on_body[1] - arm[1] * on_body[0];
+      v[0] = on_body[0];
+      v[1] = on_body[1];
+      v[2] = on_body[2];
+      v[3] = arm[1] * on_body[2] - arm[2] * on_body[1];
+      v[4] = arm[2] * on_body[0] - arm[0] * on_body[2];
+      v[5] = arm[0] * on_body[1] - arm[1] * on_body[0];
     }
-    block_sum<kWrenchDoubles>(v, shared);
-    if (threadIdx.x == 0)
-      for (int j = 0; j < kWrenchDoubles; ++j) mine[k * kWrenchDoubles + j] = v[j];
   }
-  double v1[1] = {slip2};
-  block_sum<1>(v1, shared1);
+  const int lane = threadIdx.x & 31, warp = threadIdx.x >> 5;
+  for (int k = 0; k < rig.links; ++k) {
+#pragma unroll
+    for (int j = 0; j < W; ++j) {
+      double x = k0 == k ? v[j] : 0.0;
+      for (int o = 16; o > 0; o >>= 1) x += __shfl_down_sync(0xffffffffu, x, o);
+      if (lane == 0) shared[warp][k * W + j] = x;
+    }
+  }
   for (int o = 16; o > 0; o >>= 1) {
+    slip2 += __shfl_down_sync(0xffffffffu, slip2, o);
     smin = fmin(smin, __shfl_down_sync(0xffffffffu, smin, o));
     smax = fmax(smax, __shfl_down_sync(0xffffffffu, smax, o));
   }
-  if ((threadIdx.x & 31) == 0) {
-    shared_min[threadIdx.x >> 5] = smin;
-    shared_max[threadIdx.x >> 5] = smax;
+  const int tail = rig.links * W;
+  if (lane == 0) {
+    shared[warp][tail] = slip2;
+    shared[warp][tail + 1] = smin;
+    shared[warp][tail + 2] = smax;
   }
   __syncthreads();
-  if (threadIdx.x == 0) {
-    for (int w = 1; w < kRigWarps; ++w) {
-      smin = fmin(smin, shared_min[w]);
-      smax = fmax(smax, shared_max[w]);
-    }
-    mine[rig.links * kWrenchDoubles] = v1[0];
-    mine[rig.links * kWrenchDoubles + 1] = smin;
-    mine[rig.links * kWrenchDoubles + 2] = smax;
+  const int count = tail + 3;
+  for (int j = int(threadIdx.x); j < count; j += int(blockDim.x)) {
+    double r = shared[0][j];
+    for (int w = 1; w < kRigWarps; ++w) r = j == tail + 1 ? fmin(r, shared[w][j]) : j == tail + 2 ? fmax(r, shared[w][j]) : r + shared[w][j];
+    partial[std::size_t(blockIdx.x) * std::size_t(count) + std::size_t(j)] = r;
   }
-  finish_blocks(partial, count, out, ticket, rig.links * kWrenchDoubles + 1);
+  finish_blocks(partial, count, out, ticket, tail + 1);
 }
 }  // namespace
 
@@ -888,10 +868,8 @@ bool Ibm::exchange_device_rig() {
   sc.cell_mass = grid.density * grid.dx * grid.dx * grid.dx;
   sc.relaxation = relaxation_;
   sc.to_newton = grid.force_density_scale() * grid.dx * grid.dx * grid.dx;
-  // Reductions: one marker per thread (attach; the wrench reduction: at most 64 blocks, grid
-  // stride), the last block sums the blocks' partials.
+  // Reductions (attach, wrench): one marker per thread, the last block sums the blocks' partials.
   const unsigned attach_blocks = unsigned((n + kRigThreads - 1) / kRigThreads);
-  const unsigned blocks = std::min(64u, attach_blocks);
   const unsigned lane_blocks = unsigned((n * kLanes + kLaneThreads - 1) / kLaneThreads);  // kLanes threads per marker
   const std::size_t per_block = std::size_t(std::max(links * skinning::kAttachedDoubles, links * kWrenchDoubles + 3));
   double* attach_partial = dev.partial.p;
@@ -976,7 +954,7 @@ bool Ibm::exchange_device_rig() {
     diagnostics_["profile.host_solve_us"] = us(t_solve, t_solved);
     diagnostics_["profile.host_launch_force_us"] = us(t_solved, t_forced);
   }
-  dev.sums = Device::PendingSums{kind, g, rig, m, sc, f.data, wrench_partial, lane_blocks, blocks, stream};
+  dev.sums = Device::PendingSums{kind, g, rig, m, sc, f.data, wrench_partial, lane_blocks, attach_blocks, stream};
   dev.force_clean = true;
   dev.force_field = f.data;
   dev.pending_step = fluid_->steps_done();
