@@ -1,7 +1,9 @@
 // CUDA part of the `ibm` coupler: the same exchange as the host path (ibm.cpp), on the fluid's
-// device fields and on its stream. Markers are copied to the device each step (small); grids never
-// leave the device. Spreading uses float atomics (the order of additions varies between runs: GPU
-// results are reproducible to float rounding, not bitwise).
+// device fields and on its stream; grids never leave the device. Two paths: markers on the device
+// (bodies with a skinning rig, implicit coupling: the rig is uploaded once, link frames per step)
+// and per marker (markers copied each step). Spreading ends in float atomics (the order of
+// additions varies between runs: GPU results are reproducible to float rounding, not bitwise);
+// the per-link sums are deterministic.
 #include "rheo_ibm/delta.hpp"
 #include "rheo_ibm/ibm.hpp"
 #include "lane_stencil.hpp"
@@ -179,8 +181,8 @@ __global__ void slip_kernel(int kind, Dims g, const float* f, MarkerPtrs m, std:
 // Per step: the link frames go up as kernel arguments, the per-link sums of the attached fluid
 // (16 per link) and the wrenches + diagnostics (6 per link + 3) come back through mapped host
 // memory; each marker's skinning, prediction, overlap, forcing and spreading stay on the GPU.
-// Reductions are deterministic: a fixed shuffle tree per warp, warps in order, blocks in order by
-// the last block to finish (no floating-point atomics in the sums).
+// Reductions are deterministic: a fixed shuffle tree per warp, warps in order, the blocks' partials
+// by the last block to finish in a fixed tree (no floating-point atomics in the sums).
 constexpr int kMaxLinks = 16;
 constexpr int kRigThreads = 128;
 constexpr int kRigWarps = kRigThreads / 32;
