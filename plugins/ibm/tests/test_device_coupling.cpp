@@ -17,6 +17,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <map>
 #include <random>
 #include <vector>
@@ -313,4 +314,46 @@ TEST(DeviceCouplingHost, LaneWeightsEqualTheStencil) {
       ASSERT_EQ(first, s.first) << "kernel " << kind << " at " << P;
       for (int j = 0; j < 4; ++j) ASSERT_EQ(tile::weight(kind, P, first, j), s.w[j]) << "kernel " << kind << " at " << P << ", weight " << j;
     }
+}
+
+// Benchmark by hand (--gtest_also_run_disabled_tests; prints, asserts nothing about time): the
+// body's coupled solve from per-link sums, the host part of every markers-on-device step, on the
+// default fish held at its joint stops by constant torques (as in Gpu.CouplingCostAtPapersResolution),
+// the attached fluid a 1-cell shell of water moving at 0.2 m/s. Thread CPU time per solve, mean and
+// best of the last 1000 of 2000 steps, for 4 (default), 2 and 1 RK4 substeps.
+TEST(DeviceCouplingHost, DISABLED_CoupledSolveCost) {
+  for (const std::int64_t substeps : {4, 2, 1}) {
+    FishBody fish(test::make_config(fish_body_schema(), "body", {{"markers", std::int64_t(200)}, {"substeps", substeps}}), Context{});
+    fish.set_joint_torques(std::vector<double>{0.01, -0.01, 0.01, -0.01});
+    const Body::SkinningRig rig = fish.skinning_rig();
+    const MarkerView mv = fish.markers();
+    const std::size_t links = fish.num_links();
+    std::vector<double> frames(links * skinning::kFrameDoubles), end(links * skinning::kFrameDoubles), sums(links * skinning::kAttachedDoubles);
+    const double dt = 0.004, dx = 0.02, u[3] = {0.2, 0.0, 0.0};
+    double total = 0, best = 1e9;
+    const int steps = 2000;
+    for (int step = 0; step < steps; ++step) {
+      fish.link_frames(frames);
+      std::fill(sums.begin(), sums.end(), 0.0);
+      for (std::size_t i = 0; i < rig.count; ++i)
+        for (std::size_t p = 0; p < 2; ++p) {
+          const std::int32_t k = rig.link[2 * i + p];
+          if (k >= 0)
+            skinning::add_attached(&frames[std::size_t(k) * skinning::kFrameDoubles], &rig.offset[6 * i + 3 * p],
+                                   1000.0 * mv.area[i] * dx * rig.weight[2 * i + p], u, &sums[std::size_t(k) * skinning::kAttachedDoubles]);
+        }
+      timespec t0, t1;
+      clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0);
+      fish.solve_coupled_step_reduced(dt, sums, end);
+      clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t1);
+      fish.step(dt);
+      const double s = double(t1.tv_sec - t0.tv_sec) + 1e-9 * double(t1.tv_nsec - t0.tv_nsec);
+      if (step >= steps / 2) {
+        total += s;
+        best = std::min(best, s);
+      }
+    }
+    std::printf("coupled solve, %lld RK4 substeps: mean %.2f us, best %.2f us per step (thread CPU time, last %d steps)\n",
+                (long long)substeps, 1e6 * total / (steps - steps / 2), 1e6 * best, steps - steps / 2);
+  }
 }
