@@ -89,7 +89,8 @@ struct FishRun {
   std::map<std::string, double> diagnostics;
   bool rig_active = false;
 };
-FishRun run_fish(Backend backend, bool device_markers, int steps, std::vector<std::int64_t> cells = {64, 40, 24}) {
+FishRun run_fish(Backend backend, bool device_markers, int steps, std::vector<std::int64_t> cells = {64, 40, 24},
+                 const std::string& kernel = "peskin4") {
   const int threads = omp_get_max_threads();
   Scene s;
   s.fluid = make_fluid({{"cells", cells}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}}, threads, backend);
@@ -99,7 +100,7 @@ FishRun run_fish(Backend backend, bool device_markers, int steps, std::vector<st
       Context{});
   fish::FishBody* body = fish.get();
   s.bodies.push_back(std::move(fish));
-  s.coupler = make_coupler({}, threads);
+  s.coupler = make_coupler({{"kernel", kernel}}, threads);
   s.coupler->set_device_markers(device_markers);
   attach(s);
   s.fluid->set_flow(Flow{0, 0.2});
@@ -169,6 +170,33 @@ TEST(Gpu, DeviceMarkersMatchPerMarkerAndHostPaths) {
     EXPECT_NEAR(rig.diagnostics.at("forced_fluid_mass"), other->diagnostics.at("forced_fluid_mass"),
                 1e-5 * other->diagnostics.at("forced_fluid_mass")) << name;
     (void)dtz;
+  }
+}
+
+// The 2-point hat (kernel = "hat2", the swim scenes' choice) on both device paths against lbm_cpu's
+// host path: the same fish, flow, torques and bounds as above (the hat's support is 2 cells; the
+// lane and tile code take it from delta::support_of).
+TEST(Gpu, DeviceMarkersMatchHostPathWithHat2) {
+  SKIP_WITHOUT_GPU();
+  const int steps = 100;
+  const FishRun rig = run_fish(Backend::Cuda, true, steps, {64, 40, 24}, "hat2"),
+                per_marker = run_fish(Backend::Cuda, false, steps, {64, 40, 24}, "hat2"),
+                host = run_fish(Backend::Cpu, true, steps, {64, 40, 24}, "hat2");
+  EXPECT_TRUE(rig.rig_active);
+  const double v_scale = std::max(0.05, host.v.cwiseAbs().maxCoeff()), f_scale = std::max(
+      {1e-4, std::abs(host.diagnostics.at("force_x")), std::abs(host.diagnostics.at("force_y"))});
+  for (const auto& [name, run] : {std::pair<const char*, const FishRun*>{"device markers", &rig}, {"per-marker", &per_marker}}) {
+    const double dq = (run->q - host.q).cwiseAbs().maxCoeff(), dv = (run->v - host.v).cwiseAbs().maxCoeff();
+    std::printf("hat2, %s path vs host path after %d steps: |dq| %.3g, |dv| %.3g (v scale %.3g), force x %.5g vs %.5g, y %.5g vs %.5g, "
+                "slip %.4g vs %.4g m/s, overlap min %.4g vs %.4g\n",
+                name, steps, dq, dv, v_scale, run->diagnostics.at("force_x"), host.diagnostics.at("force_x"), run->diagnostics.at("force_y"),
+                host.diagnostics.at("force_y"), run->diagnostics.at("slip_rms"), host.diagnostics.at("slip_rms"),
+                run->diagnostics.at("overlap_min"), host.diagnostics.at("overlap_min"));
+    EXPECT_LT(dq, 1e-4) << name;
+    EXPECT_LT(dv, 1e-4 * v_scale) << name;
+    EXPECT_LT(std::abs(run->diagnostics.at("force_x") - host.diagnostics.at("force_x")), 1e-3 * f_scale) << name;
+    EXPECT_LT(std::abs(run->diagnostics.at("force_y") - host.diagnostics.at("force_y")), 1e-3 * f_scale) << name;
+    EXPECT_NEAR(run->diagnostics.at("overlap_min"), host.diagnostics.at("overlap_min"), 1e-5 * host.diagnostics.at("overlap_min")) << name;
   }
 }
 
