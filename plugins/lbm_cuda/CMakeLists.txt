@@ -62,13 +62,15 @@ target_compile_options(rheo_lbm_cuda_core PRIVATE
   $<$<COMPILE_LANGUAGE:CUDA>:-Xcompiler=-Wall,-Wextra,-Wno-unknown-pragmas>
   $<$<AND:$<COMPILE_LANGUAGE:CUDA>,$<BOOL:${RHEO_CUDA_VERBOSE}>>:-Xptxas=-v>)
 
-# The benchmark's register sweep (kernels.hpp kSweepRegisters: 48..128) builds every budget for
-# the default model (BGK + Smagorinsky: 4 storages/lattices x 4 variants x 7 budgets = 112 step
-# kernels, ~15 s of ptxas each translation unit; the other models keep their default budget). By
-# default only kernels.hpp's default_launch_shape() budgets are built. gpu_session.sh turns it on.
+# The benchmark's register sweep (kernels.hpp kSweepRegisters: 64..128) builds every budget and
+# both thread mappings for the default model (BGK + Smagorinsky: 4 lattices/storages x 4 variants
+# x 5 budgets x 2 mappings = 160 step kernels, ~20 s of ptxas per translation unit; the other
+# models keep their default budget and mapping). By default only kernels.hpp's
+# default_launch_shape() budgets and kDefaultStepMapping are built. gpu_session.sh turns it on.
 option(RHEO_CUDA_REGISTER_SWEEP "lbm_cuda: build the step kernels for every register budget (benchmark sweep)" OFF)
 if(RHEO_CUDA_REGISTER_SWEEP)
-  target_compile_definitions(rheo_lbm_cuda_core PRIVATE RHEO_CUDA_REGISTER_SWEEP=1)
+  # PUBLIC: kernels.hpp's kRegisterSweepBuilt must read the same in the tests and the bench.
+  target_compile_definitions(rheo_lbm_cuda_core PUBLIC RHEO_CUDA_REGISTER_SWEEP=1)
 endif()
 
 rheo_add_plugin(lbm_cuda SOURCES src/register.cpp LIBRARIES rheo_lbm_cuda_core)

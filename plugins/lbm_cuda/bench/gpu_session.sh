@@ -4,12 +4,12 @@
 # to stdout; the logs to $OUT/logs.tar.gz (rewritten after every phase, so a run cut short by its
 # time limit still returns what it did). Env: SKIP_HOST, SKIP_IBM, SKIP_GPU_TESTS, BENCH_STEPS,
 # BENCH_BLOCKS, BENCH_REGS (register budgets of the step kernel, kernels.hpp kSweepRegisters; 0 =
-# the plugin's default shape), SWEEP_CASES (bench cases the sweep runs), GPU_TEST_FILTER,
+# the plugin's default shape), BENCH_MAPPINGS (thread mappings, 0 row-aligned, 1 warp vote),
+# SWEEP_CASES (bench cases the sweep runs), GPU_TEST_FILTER,
 # IBM_TEST_FILTER, BUILD_DIR, REGISTER_SWEEP (OFF: build only the default register budgets).
 # The bench runs twice: every case at the plugin's default launch shape, then the sweep (block x
-# budget) over SWEEP_CASES; per case the best (block, registers) is printed with MLUPS and fraction;
-# then the cache hints x thread mapping (BENCH_HINTS, BENCH_MAPPINGS, HINT_CASES; both 0 skips) at
-# the default shapes.
+# budget x mapping) over SWEEP_CASES; per case and mapping the best (block, registers) is printed
+# with MLUPS and fraction.
 set -uo pipefail
 out="${OUT:-$PWD/gpu-out}"
 logs="$PWD/gpu-logs"
@@ -51,32 +51,23 @@ timeout 200 "$bench" --steps "$steps" --regs 0 > "$logs/bench_default.jsonl" 2> 
 echo "bench (default shapes) rc=$?"; cat "$logs/bench_default.txt"
 save
 # 2. The sweep: block x register budget over the cases that pick the defaults.
-sweep_cases="${SWEEP_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q27_fp32_les_256 d3q27_fp16_les_256 d3q19_fp32_les_paper d3q19_fp32_les_force_fields_paper d3q19_fp16_les_force_fields_paper}"
+sweep_cases="${SWEEP_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q27_fp32_les_256 d3q19_fp32_les_force_fields_paper d3q19_fp16_les_force_fields_paper}"
 case_args=(); for c in $sweep_cases; do case_args+=(--case "$c"); done
-if [[ -n "${BENCH_REGS:-48,56,64,72,80,96,128}" && "${BENCH_REGS:-x}" != "0" ]]; then
+if [[ "${BENCH_REGS:-x}" != "0" ]]; then
   timeout 300 "$bench" --steps "$steps" --blocks "${BENCH_BLOCKS:-128,256,512}" \
-    --regs "${BENCH_REGS:-48,56,64,72,80,96,128}" "${case_args[@]}" > "$logs/bench.jsonl" 2> "$logs/bench.txt"
+    --regs "${BENCH_REGS:-64,72,80,96,128}" --mapping "${BENCH_MAPPINGS:-0,1}" "${case_args[@]}" \
+    > "$logs/bench.jsonl" 2> "$logs/bench.txt"
   echo "bench (sweep) rc=$?"; grep -v "^  " "$logs/bench.txt"
-  echo "best launch shape per case (sweep): case block regs MLUPS fraction | default shape: block regs MLUPS"
-  awk 'NR == FNR { if ($NF == "default") { db[$1] = $2; dr[$1] = $3; dm[$1] = $4 }; next }
-       $2 ~ /^[0-9]+$/ && $4 ~ /^[0-9]+$/ && $NF != "default" {
-         if (!($1 in best) || $4 > best[$1]) { best[$1] = $4; bb[$1] = $2; br[$1] = $3; bf[$1] = $7 }
-         if (!($1 in seen)) { seen[$1] = 1; order[++n] = $1 } }
-       END { for (i = 1; i <= n; ++i) { c = order[i];
-               printf "BEST %-36s %5s %4s %8s %6s | default %5s %4s %8s\n", c, bb[c], br[c], best[c], bf[c], db[c], dr[c], dm[c] } }' \
+  echo "best launch shape per case and mapping (sweep): case map block regs MLUPS fraction | default shape: block regs map MLUPS"
+  awk 'NR == FNR { if ($NF == "default") { db[$1] = $2; dr[$1] = $3; dm[$1] = $4; dp[$1] = $8 }; next }
+       $2 ~ /^[0-9]+$/ && $4 ~ /^[0-9]+$/ && $NF != "default" { k = $1 " " $8
+         if (!(k in best) || $4 > best[k]) { best[k] = $4; bb[k] = $2; br[k] = $3; bf[k] = $7 }
+         if (!(k in seen)) { seen[k] = 1; order[++n] = k; kc[k] = $1 } }
+       END { for (i = 1; i <= n; ++i) { k = order[i]; c = kc[k];
+               printf "BEST %-38s %5s %4s %8s %6s | default %5s %4s %2s %8s\n", k, bb[k], br[k], best[k], bf[k], db[c], dr[c], dp[c], dm[c] } }' \
       "$logs/bench_default.txt" "$logs/bench.txt"
   save
 fi
-# 3. Cache hints of the interior accesses (bit 0 loads, bit 1 stores evict-first) x thread mapping
-#    (0 packed, 1 row-aligned) at the default shapes.
-if [[ "${BENCH_HINTS:-0,1,2,3}" != "0" || "${BENCH_MAPPINGS:-0,1}" != "0" ]]; then
-  hint_args=(); for c in ${HINT_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q19_fp32_les_force_fields_paper}; do hint_args+=(--case "$c"); done
-  timeout 120 "$bench" --steps "$steps" --regs 0 --hints "${BENCH_HINTS:-0,1,2,3}" \
-    --mapping "${BENCH_MAPPINGS:-0,1}" "${hint_args[@]}" > "$logs/bench_hints.jsonl" 2> "$logs/bench_hints.txt"
-  echo "bench (cache hints x mapping, default shapes) rc=$?"; grep -v "^  " "$logs/bench_hints.txt"
-  save
-fi
-
 if [[ -z "${SKIP_HOST:-}" ]]; then
   timeout 200 cmake --build "$build" -j "$(nproc)" --target rheo rheo_plugin_lbm_cpu rheo-conformance lbm_cuda_gpu_guard > "$logs/build_host.log" 2>&1 || echo "host build failed (see build_host.log)"
   (cd "$build" && timeout 60 ctest -R 'conformance\.lbm_c' --output-on-failure 2>&1 | tail -8)

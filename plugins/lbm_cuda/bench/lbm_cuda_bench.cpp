@@ -2,13 +2,12 @@
 // `rheo bench fluid`: warm-up, time N steps to a synchronize, bench_info()), plus launch-shape
 // variants for tuning. One JSON object per case on stdout, a table on stderr.
 //
-//   lbm_cuda_bench [--steps N] [--blocks 128,256,512] [--regs 0,48,64,...] [--hints 0,1,2,3] [--mapping 0,1]
-//                  [--case NAME]...
+//   lbm_cuda_bench [--steps N] [--blocks 128,256,512] [--regs 0,48,64,...] [--mapping 0,1] [--case NAME]...
 // Every (block, register budget) pair is run that the build has (kernels.hpp: budget_built(),
 // block * registers <= 65536); register budget 0 (the default, with any block list) is the
-// plugin's own default launch shape (default_launch_shape()), run once per case. --hints: the
-// cache hints of the interior accesses (LbmCuda::set_cache_hints), --mapping the step's thread
-// mapping (0 packed, 1 row-aligned: LbmCuda::set_row_aligned_mapping); each run for every shape.
+// plugin's own default launch shape (default_launch_shape()), run once per case. --mapping: the
+// step's thread mapping (aa_step.hpp StepMapping: 0 row-aligned, 1 warp vote), each run for every
+// shape; the default is the plugin's (kDefaultStepMapping).
 #include "device_info.hpp"
 #include "lbm_cuda.hpp"
 
@@ -69,7 +68,7 @@ std::vector<Case> all_cases() {
 }
 
 double run_case(const Case& c, int steps, unsigned block, unsigned regs, double& copy_gbps, double& bytes_per_cell,
-                unsigned hints, bool row_aligned, rheo::lbm_cuda::LaunchShape& used, StderrLogger* log) {
+                rheo::lbm_cuda::StepMapping mapping, rheo::lbm_cuda::LaunchShape& used, StderrLogger* log) {
   Overrides o = c.overrides;
   o.push_back({"cells", c.cells});
   o.push_back({"max_speed", 0.6});
@@ -79,8 +78,7 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
   ctx.quiet = true;
   rheo::lbm_cuda::LbmCuda fluid(config, ctx);
   if (regs != 0) fluid.set_launch_shape(block, regs);
-  fluid.set_cache_hints(hints);
-  fluid.set_row_aligned_mapping(row_aligned);
+  fluid.set_step_mapping(mapping);
   rheo::Flow flow;
   flow.speed = 0.3;  // the paper's training range; lattice 0.06 at dx 0.02, dt 0.004
   flow.direction = 0.4;
@@ -118,16 +116,14 @@ int main(int argc, char** argv) {
   int steps = 500;
   std::vector<unsigned> blocks{256};
   std::vector<unsigned> regs{0};
-  std::vector<unsigned> hints{0};
-  std::vector<unsigned> mappings{0};
+  std::vector<unsigned> mappings{unsigned(rheo::lbm_cuda::kDefaultStepMapping)};
   std::vector<std::string> only;
   for (int k = 1; k < argc; ++k) {
     const std::string a = argv[k];
     if (a == "--steps" && k + 1 < argc) steps = std::atoi(argv[++k]);
     else if (a == "--case" && k + 1 < argc) only.push_back(argv[++k]);
-    else if ((a == "--blocks" || a == "--regs" || a == "--hints" || a == "--mapping") && k + 1 < argc) {
-      std::vector<unsigned>& list =
-          a == "--blocks" ? blocks : (a == "--regs" ? regs : (a == "--hints" ? hints : mappings));
+    else if ((a == "--blocks" || a == "--regs" || a == "--mapping") && k + 1 < argc) {
+      std::vector<unsigned>& list = a == "--blocks" ? blocks : (a == "--regs" ? regs : mappings);
       list.clear();
       std::string s = argv[++k];
       for (std::size_t p = 0; p < s.size();) {
@@ -136,7 +132,7 @@ int main(int argc, char** argv) {
         p = q == std::string::npos ? s.size() : q + 1;
       }
     } else {
-      std::fprintf(stderr, "usage: lbm_cuda_bench [--steps N] [--blocks B1,B2] [--regs R1,R2] [--hints H1,H2] [--mapping 0,1] [--case NAME]...\n");
+      std::fprintf(stderr, "usage: lbm_cuda_bench [--steps N] [--blocks B1,B2] [--regs R1,R2] [--mapping 0,1] [--case NAME]...\n");
       return a == "--help" ? 0 : 1;
     }
   }
@@ -144,13 +140,12 @@ int main(int argc, char** argv) {
   try {
     const rheo::lbm_cuda::DeviceSummary dev = rheo::lbm_cuda::device_summary();
     std::fprintf(stderr, "device %s, %d SMs, L2 %d MB\n", dev.name.c_str(), dev.multiprocessors, dev.l2_bytes >> 20);
-    std::fprintf(stderr, "%-36s %5s %4s %10s %8s %9s %8s %5s %4s\n", "case", "block", "regs", "MLUPS", "B/cell",
-                 "copy GB/s", "fraction", "hints", "map");
+    std::fprintf(stderr, "%-36s %5s %4s %10s %8s %9s %8s %4s\n", "case", "block", "regs", "MLUPS", "B/cell",
+                 "copy GB/s", "fraction", "map");
     for (const Case& c : all_cases()) {
       if (!only.empty() && std::find(only.begin(), only.end(), c.name) == only.end()) continue;
       bool first = true;
       for (unsigned mapping : mappings)
-      for (unsigned h : hints)
       for (unsigned r : regs)
         for (std::size_t b = 0; b < blocks.size(); ++b) {
           const unsigned block = blocks[b];
@@ -160,21 +155,23 @@ int main(int argc, char** argv) {
           double mlups = 0;
           rheo::lbm_cuda::LaunchShape used;
           try {
-            mlups = run_case(c, steps, block, r, copy, bytes, h, mapping != 0, used, first ? &log : nullptr);
+            if (mapping > 1) throw rheo::Error("mapping must be 0 (row-aligned) or 1 (warp vote)");
+            mlups = run_case(c, steps, block, r, copy, bytes, rheo::lbm_cuda::StepMapping(mapping), used,
+                             first ? &log : nullptr);
           } catch (const rheo::Error& e) {  // a budget this build does not have
             std::fprintf(stderr, "%-36s %5u %4u skipped: %s\n", c.name.c_str(), block, r, e.what());
             continue;
           }
           first = false;
           const double fraction = mlups * 1e6 * bytes / (copy * 1e9);
-          std::fprintf(stderr, "%-36s %5u %4u %10.0f %8.0f %9.0f %8.3f %5u %4u%s\n", c.name.c_str(), used.block,
-                       used.max_registers, mlups, bytes, copy, fraction, h, mapping, r == 0 ? " default" : "");
+          std::fprintf(stderr, "%-36s %5u %4u %10.0f %8.0f %9.0f %8.3f %4u%s\n", c.name.c_str(), used.block,
+                       used.max_registers, mlups, bytes, copy, fraction, mapping, r == 0 ? " default" : "");
           std::printf("{\"case\":\"%s\",\"plugin\":\"lbm_cuda\",\"device\":\"%s\",\"cells\":[%lld,%lld,%lld],\"steps\":%d,"
                       "\"block\":%u,\"max_registers\":%u,\"mlups\":%.1f,\"bytes_per_cell\":%.1f,\"copy_gbps\":%.1f,"
-                      "\"roofline_fraction\":%.4f,\"cache_hints\":%u,\"row_aligned\":%s,\"default_shape\":%s}\n",
+                      "\"roofline_fraction\":%.4f,\"mapping\":\"%s\",\"default_shape\":%s}\n",
                       c.name.c_str(), dev.name.c_str(), static_cast<long long>(c.cells[0]),
                       static_cast<long long>(c.cells[1]), static_cast<long long>(c.cells[2]), steps, used.block,
-                      used.max_registers, mlups, bytes, copy, fraction, h, mapping != 0 ? "true" : "false",
+                      used.max_registers, mlups, bytes, copy, fraction, mapping == 0 ? "row_aligned" : "warp_vote",
                       r == 0 ? "true" : "false");
           std::fflush(stdout);
         }

@@ -52,21 +52,6 @@ struct Storage<float> {
   static constexpr const char* name = "fp32";
   RHEO_HD static RHEO_LBM_INLINE float load(const float* p) { return *p; }
   RHEO_HD static RHEO_LBM_INLINE void store(float* p, float v) { *p = v; }
-  // The same values with the evict-first cache hint (ld/st.global.cs) on the GPU.
-  RHEO_HD static RHEO_LBM_INLINE float load_streaming(const float* p) {
-#ifdef __CUDA_ARCH__
-    return __ldcs(p);
-#else
-    return *p;
-#endif
-  }
-  RHEO_HD static RHEO_LBM_INLINE void store_streaming(float* p, float v) {
-#ifdef __CUDA_ARCH__
-    __stcs(p, v);
-#else
-    *p = v;
-#endif
-  }
 };
 
 template <>
@@ -76,24 +61,22 @@ struct Storage<__half> {
   static constexpr float kInverseScale = 1.0f / 32768.0f;
   RHEO_HD static RHEO_LBM_INLINE float load(const __half* p) { return __half2float(*p) * kInverseScale; }
   RHEO_HD static RHEO_LBM_INLINE void store(__half* p, float v) { *p = __float2half_rn(v * kScale); }
-  RHEO_HD static RHEO_LBM_INLINE float load_streaming(const __half* p) {
-#ifdef __CUDA_ARCH__
-    return __half2float(__ldcs(p)) * kInverseScale;
-#else
-    return load(p);
-#endif
-  }
-  RHEO_HD static RHEO_LBM_INLINE void store_streaming(__half* p, float v) {
-#ifdef __CUDA_ARCH__
-    __stcs(p, __float2half_rn(v * kScale));
-#else
-    store(p, v);
-#endif
-  }
 };
 
 // ---------------------------------------------------------------------------------------------
 // Everything one step needs, passed to the kernel by value (it lands in the constant bank).
+
+// How the step kernel's threads of a plane map to cells and forms (both take every cell once and
+// give it a form bit-identical to the others; step_impl.cuh):
+//   RowAligned: thread p < nx (ny-2) of an interior plane takes cell p of rows 1..ny-2 in the
+//     interior form (the threads at x = 0 and nx - 1 return), the rest of the plane's threads
+//     take the rim (rows y = 0, ny - 1, then the x-edge cells) in the out-of-line general forms.
+//   WarpVote: thread p takes plane cell p; a warp whose 32 cells are all interior runs the
+//     interior form, else the y-z-interior or the general form for the whole warp (session 3's
+//     mapping, the rim forms now out of line).
+// (A packed mapping, interior cells row by row from x = 1, ran at 0.64 of copy in FP32 on the
+// H100 against 0.83 aligned: every warp's accesses straddled sectors.)
+enum class StepMapping : unsigned { RowAligned = 0, WarpVote = 1 };
 
 template <class S>
 struct StepArgs {
@@ -103,12 +86,8 @@ struct StepArgs {
   float* velocity = nullptr;     // 3 * cells: force-corrected velocity, lattice units
   unsigned cells = 0;
   bool all_fields = false;       // write density/velocity of every cell (else boundary cells only)
-  // Cache hints of the interior form's population accesses (a tuning knob, values unchanged):
-  // bit 0 loads, bit 1 stores with evict-first (ld/st.global.cs); one uniform branch each.
-  unsigned cache_hints = 0;
-  // Thread mapping of the step kernel (map_plane_thread()): false: interior cells packed row by
-  // row; true: interior rows at their plane-linear position (warps aligned as the rows are).
-  bool row_aligned = false;
+  // Thread mapping of the step kernel (StepMapping, step_impl.cuh); the same cells and results.
+  StepMapping mapping = StepMapping::RowAligned;
   lbm::BoxBoundary box{};
   lbm::CollisionParams collision{};
   float inlet[27] = {};          // shifted equilibrium at (rho 1, inflow velocity)
@@ -231,13 +210,8 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
 
   // Gather: PULL reads f*_i(x - c_i) at (x - c_i, opp(i)); in place reads (x, i).
   float f[Q];
-  if (a.cache_hints & 1u) {
-    RHEO_UNROLL
-    for (int i = 0; i < Q; ++i) f[i] = St::load_streaming(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
-  } else {
-    RHEO_UNROLL
-    for (int i = 0; i < Q; ++i) f[i] = St::load(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
-  }
+  RHEO_UNROLL
+  for (int i = 0; i < Q; ++i) f[i] = St::load(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
 
   float fx = 0.0f, fy = 0.0f, fz = 0.0f;
   if (FORCE) {
@@ -255,14 +229,8 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
   }
 
   // Scatter: PULL writes f*_i(x) to (x + c_i, i); in place writes f*_opp(i)(x) to (x, i).
-  if (a.cache_hints & 2u) {
-    RHEO_UNROLL
-    for (int i = 0; i < Q; ++i)
-      St::store_streaming(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
-  } else {
-    RHEO_UNROLL
-    for (int i = 0; i < Q; ++i) St::store(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
-  }
+  RHEO_UNROLL
+  for (int i = 0; i < Q; ++i) St::store(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
 }
 
 // Per-axis links of a cell: the linear offset to its neighbour below / above along each axis
@@ -448,42 +416,27 @@ RHEO_HD RHEO_LBM_INLINE void divide_plane_index(unsigned p, unsigned d, int& r_o
   q_out = int(q);
 }
 
-// The step kernel's thread mapping (step_impl.cuh), in pieces the kernel calls in its own branch
-// order (the form is chosen before the interior form's code). In a plane with interior cells
-// (1 <= z <= nz - 2, nx, ny >= 3), thread p of the plane takes, in the packed mapping:
-//   p < (nx-2)(ny-2): the interior cells row by row (x = 1 + p mod (nx-2), coalesced along x);
-// in the row-aligned mapping (StepArgs::row_aligned):
-//   p < nx (ny-2): cell x = p mod nx of row y = 1 + p / nx, the plane-linear position, so warps
-//   start where rows do (aligned sectors when 32 divides nx); the threads at x = 0 and nx - 1
-//   return at once (their cells are the rim's);
-// then, either way, the next 2 nx threads the rows y = 0 and y = ny - 1, and the last 2 (ny - 2)
-// the x-edge cells x = 0 and nx - 1 of the interior rows. Every cell is taken by exactly one
-// thread (map_plane_thread() composes the pieces for tests/test_aa_pattern.cpp, which checks
-// that and the forms). The planes z = 0 and nz - 1 go row by row, general form; only one or two
-// warps per plane mix forms.
+// The pieces of the step kernel's RowAligned mapping (step_impl.cuh), called there in its own
+// branch order. In a plane with interior cells (1 <= z <= nz - 2, nx, ny >= 3): thread p < nx (ny-2)
+// takes cell x = p mod nx of row y = 1 + p / nx, its plane-linear position, so warps start where
+// rows do (sector-aligned when 32 divides nx); the threads at x = 0 and nx - 1 return at once.
+// The next 2 nx threads take the rows y = 0 and y = ny - 1, the last 2 (ny - 2) the x-edge cells
+// x = 0 and nx - 1 of the interior rows. Every cell is taken by exactly one thread
+// (map_row_aligned_thread() composes the pieces for tests/test_aa_pattern.cpp, which checks that
+// and the forms). The planes z = 0 and nz - 1 go row by row, general form.
 RHEO_HD RHEO_LBM_INLINE bool plane_has_interior(const lbm::BoxBoundary& box, int z) {
   return box.n[0] >= 3 && box.n[1] >= 3 && z >= 1 && z + 1 < box.n[2];
 }
-RHEO_HD RHEO_LBM_INLINE unsigned interior_threads(const lbm::BoxBoundary& box, bool row_aligned) {
-  return unsigned(row_aligned ? box.n[0] : box.n[0] - 2) * unsigned(box.n[1] - 2);
+RHEO_HD RHEO_LBM_INLINE unsigned interior_row_threads(const lbm::BoxBoundary& box) {
+  return unsigned(box.n[0]) * unsigned(box.n[1] - 2);
 }
 // Threads the launch gives each plane (the most any plane needs).
-RHEO_HD RHEO_LBM_INLINE unsigned plane_threads(const lbm::BoxBoundary& box, bool row_aligned) {
+RHEO_HD RHEO_LBM_INLINE unsigned plane_threads(const lbm::BoxBoundary& box, StepMapping mapping) {
   const unsigned nxy = unsigned(box.n[0]) * unsigned(box.n[1]);
   const bool any_interior = box.n[0] >= 3 && box.n[1] >= 3 && box.n[2] >= 3;
-  return nxy + (row_aligned && any_interior ? 2u * unsigned(box.n[1] - 2) : 0u);
+  return nxy + (mapping == StepMapping::RowAligned && any_interior ? 2u * unsigned(box.n[1] - 2) : 0u);
 }
-// False for a thread with no interior cell (row-aligned mapping, x = 0 or nx - 1).
-RHEO_HD RHEO_LBM_INLINE bool interior_thread_cell(const lbm::BoxBoundary& box, unsigned p, bool row_aligned, int& x,
-                                                  int& y) {
-  // One division either way (a second one inlined costs the FP16 kernels spills at 56 registers).
-  const int skip = row_aligned ? 0 : 1;
-  divide_plane_index(p, unsigned(box.n[0] - 2 + 2 * (1 - skip)), x, y);
-  x += skip;
-  ++y;
-  return x >= 1 && x + 1 < box.n[0];
-}
-// Rim thread e = p - interior_threads(): true for the x-edge cells of interior rows (the
+// Rim thread e = p - interior_row_threads(): true for the x-edge cells of interior rows (the
 // y-z-interior form), false for the rows y = 0 and ny - 1 (general form).
 RHEO_HD RHEO_LBM_INLINE bool rim_thread_cell(const lbm::BoxBoundary& box, unsigned e, int& x, int& y) {
   const unsigned nx = unsigned(box.n[0]);
@@ -498,22 +451,25 @@ RHEO_HD RHEO_LBM_INLINE bool rim_thread_cell(const lbm::BoxBoundary& box, unsign
   return false;
 }
 
-// The cell and form of thread p of plane z; false when the thread has no cell.
-RHEO_HD RHEO_LBM_INLINE bool map_plane_thread(const lbm::BoxBoundary& box, unsigned p, int z, bool row_aligned, int& x,
-                                              int& y, CellForm& form) {
-  if (p >= plane_threads(box, row_aligned)) return false;
+// The cell and form of thread p of plane z in the RowAligned mapping; false: no cell.
+RHEO_HD RHEO_LBM_INLINE bool map_row_aligned_thread(const lbm::BoxBoundary& box, unsigned p, int z, int& x, int& y,
+                                                    CellForm& form) {
+  if (p >= plane_threads(box, StepMapping::RowAligned)) return false;
+  const unsigned nx = unsigned(box.n[0]);
   if (!plane_has_interior(box, z)) {
-    if (p >= unsigned(box.n[0]) * unsigned(box.n[1])) return false;
-    divide_plane_index(p, unsigned(box.n[0]), x, y);
+    if (p >= nx * unsigned(box.n[1])) return false;
+    divide_plane_index(p, nx, x, y);
     form = CellForm::General;
     return true;
   }
-  const unsigned inner = interior_threads(box, row_aligned);
-  if (p < inner) {
+  const unsigned rows = interior_row_threads(box);
+  if (p < rows) {
+    divide_plane_index(p, nx, x, y);
+    ++y;
     form = CellForm::Interior;
-    return interior_thread_cell(box, p, row_aligned, x, y);
+    return x >= 1 && x + 1 < box.n[0];
   }
-  form = rim_thread_cell(box, p - inner, x, y) ? CellForm::YzInterior : CellForm::General;
+  form = rim_thread_cell(box, p - rows, x, y) ? CellForm::YzInterior : CellForm::General;
   return true;
 }
 

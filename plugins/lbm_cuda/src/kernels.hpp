@@ -10,11 +10,16 @@
 namespace rheo::lbm_cuda {
 
 // Register budgets of the step kernel (__maxnreg__; ptxas -v in the build log). A lower budget
-// keeps more warps resident (65536 registers per multiprocessor: 48 -> 40 warps at block 256, 64
-// -> 32, 80 -> 24, 128 -> 16), which the FP16 kernels need to keep enough bytes in flight; too
+// keeps more warps resident (65536 registers per multiprocessor: 64 -> 32 warps at block 256, 80
+// -> 24, 128 -> 16), which the FP16 kernels need to keep enough bytes in flight; too
 // low a budget spills. The interior form (almost every cell) is what the budget is for: the
 // boundary forms are __noinline__ functions (step_impl.cuh) whose spills touch only the rim.
-inline constexpr unsigned kSweepRegisters[] = {48, 56, 64, 72, 80, 96, 128};
+// 48 and 56 were slower everywhere in the session-4 H100 sweep (FP16 at 48: 0.80 of 72's speed).
+inline constexpr unsigned kSweepRegisters[] = {64, 72, 80, 96, 128};
+
+// The thread mapping a scene gets (StepMapping, aa_step.hpp); the other one is built only with
+// RHEO_CUDA_REGISTER_SWEEP, for the default model (LbmCuda::set_step_mapping()).
+inline constexpr StepMapping kDefaultStepMapping = StepMapping::WarpVote;
 
 struct LaunchShape {
   unsigned block = 256;         // threads per block (one cell per thread), a multiple of 32
@@ -22,14 +27,15 @@ struct LaunchShape {
 };
 
 // The default launch shape per (velocity set, storage, force field): what the plugin uses, and the
-// only budgets a build without RHEO_CUDA_REGISTER_SWEEP compiles. Chosen from the H100 sweep of
-// bench/gpu_session.sh (PERFORMANCE.md, "## lbm_cuda"): the fastest (block, budget) of the case
-// at 256^3 (force: the force + fields case of the paper's grid, the coupled configuration).
-// D3Q27 with force uses the D3Q27 entry without (no bench case; more registers only help it).
+// only budgets a build without RHEO_CUDA_REGISTER_SWEEP compiles. Chosen from the H100 sweeps of
+// bench/gpu_session.sh (PERFORMANCE.md, "## lbm_cuda", session 4): the fastest (block, budget) of
+// the case at 256^3 (force: with the force field at 256^3 and the force + fields case of the
+// paper's grid, the coupled configuration). D3Q27 with force uses the D3Q27 entry without (no
+// bench case; more registers only help it). Selection is this table alone: no run-time tuning.
 constexpr LaunchShape default_launch_shape(int q, bool fp16, bool force) {
-  if (q == 27) return fp16 ? LaunchShape{256, 96} : LaunchShape{256, 128};
-  if (fp16) return force ? LaunchShape{256, 64} : LaunchShape{256, 64};
-  return force ? LaunchShape{256, 80} : LaunchShape{256, 64};
+  if (q == 27) return fp16 ? LaunchShape{128, 128} : LaunchShape{256, 128};
+  if (fp16) return force ? LaunchShape{128, 72} : LaunchShape{256, 72};
+  return force ? LaunchShape{256, 128} : LaunchShape{256, 96};
 }
 
 #ifdef RHEO_CUDA_REGISTER_SWEEP

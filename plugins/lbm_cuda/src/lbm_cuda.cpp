@@ -105,8 +105,7 @@ StepArgs<S> LbmCuda::args(S* f) const {
   a.velocity = velocity_.data();
   a.cells = unsigned(params_.cell_count());
   a.all_fields = fields_every_step_;
-  a.cache_hints = cache_hints_;
-  a.row_aligned = row_aligned_;
+  a.mapping = mapping_;
   a.box = box_;
   a.collision = collision_;
   for (int i = 0; i < 27; ++i) a.inlet[i] = inlet_[i];
@@ -258,9 +257,12 @@ void LbmCuda::write_fields(const std::filesystem::path& file) {
 
 void LbmCuda::synchronize() { RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_)); }
 
-void LbmCuda::set_cache_hints(unsigned hints) {
-  if (hints > 3) throw Error("lbm_cuda: cache hints " + std::to_string(hints) + " must be 0..3 (bit 0 loads, bit 1 stores)");
-  cache_hints_ = hints;
+void LbmCuda::set_step_mapping(StepMapping mapping) {
+  const bool sweep_model_here = sweep_model(params_.collision, params_.les);
+  if (mapping != kDefaultStepMapping && !(kRegisterSweepBuilt && sweep_model_here))
+    throw Error("lbm_cuda: this build has only the default thread mapping for this model "
+                "(-DRHEO_CUDA_REGISTER_SWEEP=ON builds both for BGK + Smagorinsky)");
+  mapping_ = mapping;
 }
 
 LaunchShape LbmCuda::launch_shape() const {
@@ -280,7 +282,7 @@ void LbmCuda::set_launch_shape(unsigned threads, unsigned max_registers) {
                 "-register step kernels for this model (default: " +
                 std::to_string(default_launch_shape(q, fp16, false).max_registers) + ", with force " +
                 std::to_string(default_launch_shape(q, fp16, true).max_registers) +
-                "); -DRHEO_CUDA_REGISTER_SWEEP=ON builds 48/56/64/72/80/96/128 for BGK + Smagorinsky");
+                "); -DRHEO_CUDA_REGISTER_SWEEP=ON builds 64/72/80/96/128 for BGK + Smagorinsky");
   const unsigned max_threads = std::min(1024u, (65536u / max_registers) / 32u * 32u);
   if (threads < 32 || threads > max_threads || threads % 32 != 0)
     throw Error("lbm_cuda: block size " + std::to_string(threads) + " must be a multiple of 32 in [32, " +

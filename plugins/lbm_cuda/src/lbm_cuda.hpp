@@ -50,14 +50,10 @@ class LbmCuda final : public FluidSolver {
   // it is called the step uses default_launch_shape() of the lattice, storage and force use.
   void set_launch_shape(unsigned threads, unsigned max_registers);
   LaunchShape launch_shape() const;
-  // Cache hints of the step's interior population accesses (aa_step.hpp StepArgs::cache_hints:
-  // bit 0 loads, bit 1 stores evict-first); 0, the default, is plain loads and stores.
-  void set_cache_hints(unsigned hints);
-  unsigned cache_hints() const { return cache_hints_; }
-  // Thread mapping of the step kernel (aa_step.hpp map_plane_thread()): interior cells packed
-  // (false, the default) or at their row-aligned positions; the same cells and results either way.
-  void set_row_aligned_mapping(bool on) { row_aligned_ = on; }
-  bool row_aligned_mapping() const { return row_aligned_; }
+  // Thread mapping of the step kernel (aa_step.hpp StepMapping; the same cells and results either
+  // way); default kDefaultStepMapping, the other one only in a RHEO_CUDA_REGISTER_SWEEP build.
+  void set_step_mapping(StepMapping mapping);
+  StepMapping step_mapping() const { return mapping_; }
   // Bytes one step moves per cell with the current settings (populations, force, fields).
   double bytes_per_cell() const;
 
@@ -86,8 +82,7 @@ class LbmCuda final : public FluidSolver {
   DeviceBuffer<unsigned long long> health_;
   LaunchShape shape_{};
   bool shape_set_ = false;
-  unsigned cache_hints_ = 0;
-  bool row_aligned_ = false;  // set_launch_shape() was called: shape_ instead of the default
+  StepMapping mapping_ = kDefaultStepMapping;  // set_launch_shape() was called: shape_ instead of the default
 
   std::int64_t steps_ = 0;
   bool force_used_ = false;         // force() was handed out: steps read the force field from then on

@@ -18,60 +18,73 @@ __device__ __noinline__ void update_rim_cell(const StepArgs<S>& a, unsigned cell
   update_cell_general<VS, S, M, LES, FORCE, PULL, YZ_INTERIOR>(a, cell, x, y, z);
 }
 
-// Thread mapping: blockIdx.y = z; thread p of the plane gets its cell and form as
-// map_plane_thread() (aa_step.hpp) says: interior cells first (packed, or at their row-aligned
-// positions), then the rim. The branches are taken here, in this order, with the interior form
-// first: folding the mapping into one call that returns the form (as map_plane_thread() does)
-// cost the FP16 kernels 12-60 B of spills at 48-56 registers (ptxas, CUDA 13.0). Each cell is one
-// thread's, whatever order runs it: the AA pattern is race-free per cell (aa_step.hpp).
-template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, int REGS>
+// Thread mapping (StepMapping, aa_step.hpp): blockIdx.y = z, p the thread of the plane. Each cell
+// is one thread's, whatever order runs it: the AA pattern is race-free per cell (aa_step.hpp).
+// The mapping is a template parameter: both in one kernel spilled 15-30 B at 64-80 registers
+// (ptxas CUDA 13.0), each alone is spill-free there. RowAligned takes the branches of
+// map_row_aligned_thread() here, interior form first; WarpVote: one vote per warp (blocks are
+// whole warps) for the cheapest form all its 32 cells allow.
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, StepMapping MAPPING,
+          int REGS>
 __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S> a) {
   const unsigned nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
   const unsigned p = blockIdx.x * blockDim.x + threadIdx.x;
   const int z = int(blockIdx.y);
   const unsigned cell_of_plane = unsigned(z) * nxy;
   int x, y;
-  if (plane_has_interior(a.box, z)) {
-    const unsigned inner = interior_threads(a.box, a.row_aligned);
-    if (p < inner) {
-      if (!interior_thread_cell(a.box, p, a.row_aligned, x, y)) return;
-      update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
-      return;
-    }
-    if (p >= plane_threads(a.box, a.row_aligned)) return;
-    if (rim_thread_cell(a.box, p - inner, x, y)) {
-      update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
-      return;
-    }
-  } else {
-    if (p >= nxy) return;
+  if constexpr (MAPPING == StepMapping::WarpVote) {
+    const bool valid = p < nxy;
     divide_plane_index(p, nx, x, y);
+    const bool warp_interior = __all_sync(0xffffffffu, valid && is_interior(a.box, x, y, z));
+    const bool warp_yz_interior = __all_sync(0xffffffffu, valid && is_yz_interior(a.box, y, z));
+    if (!valid) return;
+    if (warp_interior) update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + p, x, y, z);
+    else if (warp_yz_interior) update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
+    else update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + p, x, y, z);
+  } else {
+    if (plane_has_interior(a.box, z)) {
+      const unsigned rows = interior_row_threads(a.box);
+      if (p < rows) {
+        divide_plane_index(p, nx, x, y);
+        ++y;
+        if (x < 1 || x + 2 > int(nx)) return;  // x = 0 or nx - 1: a rim thread's cell
+        update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
+        return;
+      }
+      if (p >= plane_threads(a.box, StepMapping::RowAligned)) return;
+      if (rim_thread_cell(a.box, p - rows, x, y)) {
+        update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
+        return;
+      }
+    } else {
+      if (p >= nxy) return;
+      divide_plane_index(p, nx, x, y);
+    }
+    update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
   }
-  update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
 }
 
-template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, int REGS>
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, StepMapping MAPPING,
+          int REGS>
 void launch_step_kernel(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
-  const unsigned threads = plane_threads(a.box, a.row_aligned);
+  const unsigned threads = plane_threads(a.box, MAPPING);
   const dim3 blocks((threads + shape.block - 1) / shape.block, unsigned(a.box.n[2]));
-  step_kernel<VS, S, M, LES, FORCE, PULL, REGS><<<blocks, shape.block, 0, stream>>>(a);
+  step_kernel<VS, S, M, LES, FORCE, PULL, MAPPING, REGS><<<blocks, shape.block, 0, stream>>>(a);
   RHEO_CUDA_CHECK_LAUNCH();
 }
 
-template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
-void launch_step_variant(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, StepMapping MAPPING>
+void launch_step_mapping(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
   constexpr bool kFp16 = sizeof(S) == 2;
   constexpr int kDefault = int(default_launch_shape(VS::Q, kFp16, FORCE).max_registers);
 #ifdef RHEO_CUDA_REGISTER_SWEEP
   if constexpr (sweep_model(M, LES)) {
     switch (shape.max_registers) {
-      case 48: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 48>(a, shape, stream);
-      case 56: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 56>(a, shape, stream);
-      case 64: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 64>(a, shape, stream);
-      case 72: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 72>(a, shape, stream);
-      case 80: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 80>(a, shape, stream);
-      case 96: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 96>(a, shape, stream);
-      case 128: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, 128>(a, shape, stream);
+      case 64: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, MAPPING, 64>(a, shape, stream);
+      case 72: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, MAPPING, 72>(a, shape, stream);
+      case 80: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, MAPPING, 80>(a, shape, stream);
+      case 96: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, MAPPING, 96>(a, shape, stream);
+      case 128: return launch_step_kernel<VS, S, M, LES, FORCE, PULL, MAPPING, 128>(a, shape, stream);
       default: break;
     }
   }
@@ -79,7 +92,19 @@ void launch_step_variant(const StepArgs<S>& a, const LaunchShape& shape, cudaStr
   // LbmCuda::set_launch_shape refuses budgets this build lacks (budget_built()).
   if (shape.max_registers != unsigned(kDefault))
     throw rheo::Error("lbm_cuda: no step kernel of " + std::to_string(shape.max_registers) + " registers in this build");
-  launch_step_kernel<VS, S, M, LES, FORCE, PULL, kDefault>(a, shape, stream);
+  launch_step_kernel<VS, S, M, LES, FORCE, PULL, MAPPING, kDefault>(a, shape, stream);
+}
+
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
+void launch_step_variant(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
+  if (a.mapping == kDefaultStepMapping)
+    return launch_step_mapping<VS, S, M, LES, FORCE, PULL, kDefaultStepMapping>(a, shape, stream);
+#ifdef RHEO_CUDA_REGISTER_SWEEP
+  constexpr StepMapping kOther =
+      kDefaultStepMapping == StepMapping::WarpVote ? StepMapping::RowAligned : StepMapping::WarpVote;
+  if constexpr (sweep_model(M, LES)) return launch_step_mapping<VS, S, M, LES, FORCE, PULL, kOther>(a, shape, stream);
+#endif
+  throw rheo::Error("lbm_cuda: the other thread mapping is built only with RHEO_CUDA_REGISTER_SWEEP for BGK + Smagorinsky");
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES>

@@ -22,15 +22,19 @@ inline QuietLogger& test_logger() {
 }
 
 // precision: "fp32" or "fp16" replaces the scene's value (the cases are written for fp32).
-inline val::Backend cuda_backend(const std::string& precision = "fp32") {
+// mapping: the step kernel's thread mapping (the other one than kDefaultStepMapping exists only in
+// a RHEO_CUDA_REGISTER_SWEEP build, for BGK + Smagorinsky).
+inline val::Backend cuda_backend(const std::string& precision = "fp32", StepMapping mapping = kDefaultStepMapping) {
   val::Backend b;
   b.name = "lbm_cuda/" + precision;
-  b.make = [precision](const Config& c) {
+  b.make = [precision, mapping](const Config& c) {
     Config copy = c;
     copy.set("precision", precision, SourceLocation{"gpu_test", 0, 0});
     Context ctx;
     ctx.log = &test_logger();
-    return std::unique_ptr<FluidSolver>(std::make_unique<LbmCuda>(copy, ctx));
+    auto solver = std::make_unique<LbmCuda>(copy, ctx);
+    if (mapping != kDefaultStepMapping) solver->set_step_mapping(mapping);
+    return std::unique_ptr<FluidSolver>(std::move(solver));
   };
   // The solver works on its own non-blocking stream: finish everything queued before a copy.
   b.download = [](const FieldView& v, float* host, std::size_t n) {

@@ -215,52 +215,76 @@ TEST(AaPattern, StorageRoundTrip) {
   }
 }
 
-// The step kernel's thread mapping (map_plane_thread(), whose pieces step_kernel calls): every
-// thread of every plane gets a distinct cell of the box, all cells are covered, and the form it
-// runs is one the tests above check against the pull step for that cell (both mappings): the general form
-// anywhere, the y-z form only where is_yz_interior(), the interior form exactly on the interior
-// cells. Where nx, ny >= 3 it is cell_form()'s choice (boxes thinner than 3 along x or y run the
-// general form throughout). Boxes: the ones above, thin ones, and rows longer than a warp.
-TEST(AaPattern, KernelThreadMappingCoversEveryCellOnceInItsForm) {
+// The step kernel's thread mappings (StepMapping): every thread of every plane gets a distinct
+// cell of the box, all cells are covered, and the form it runs is one the tests above check
+// against the pull step for that cell: the general form anywhere, the y-z form only where
+// is_yz_interior(), the interior form exactly on the interior cells (RowAligned: where nx, ny >= 3
+// it is cell_form()'s choice). RowAligned through map_row_aligned_thread(), whose pieces the
+// kernel calls; WarpVote as the kernel votes: plane-linear cells, per 32 threads the cheapest form
+// all 32 allow (threads past the plane count as not interior). Boxes: the ones above, thin ones,
+// and rows longer than a warp.
+TEST(AaPattern, KernelThreadMappingsCoverEveryCellOnceInAnAdmissibleForm) {
   std::vector<std::array<int, 3>> sizes;
   for (const BoxCase& b : kBoxes) sizes.push_back({b.n[0], b.n[1], b.n[2]});
   for (const std::array<int, 3>& n : {std::array<int, 3>{3, 3, 3}, {2, 5, 4}, {5, 2, 4}, {1, 1, 1},
-                                      {70, 9, 3}, {33, 34, 6}})
+                                      {70, 9, 3}, {33, 34, 6}, {64, 4, 4}})
     sizes.push_back(n);
-  for (const bool row_aligned : {false, true})
+  for (const StepMapping mapping : {StepMapping::RowAligned, StepMapping::WarpVote})
     for (const std::array<int, 3>& n : sizes) {
       SCOPED_TRACE(std::to_string(n[0]) + "x" + std::to_string(n[1]) + "x" + std::to_string(n[2]) +
-                   (row_aligned ? " row-aligned" : " packed"));
+                   (mapping == StepMapping::RowAligned ? " row-aligned" : " warp vote"));
       lbm::BoxBoundary box{};
       for (int a = 0; a < 3; ++a) box.n[a] = n[a];
       const unsigned nxy = unsigned(n[0] * n[1]);
       std::vector<int> hits(std::size_t(nxy) * std::size_t(n[2]), 0);
-      int interior_threads_seen = 0, mismatched_forms = 0, out_of_box = 0;
-      // Threads past plane_threads() are launched (whole blocks) and must find no cell.
-      const unsigned launched = plane_threads(box, row_aligned) + 40;
+      int interior_seen = 0, inadmissible = 0, not_as_host = 0, out_of_box = 0;
+      // Whole warps past plane_threads() are launched and must find no cell.
+      const unsigned launched = (plane_threads(box, mapping) + 31) / 32 * 32 + 32;
       for (int z = 0; z < n[2]; ++z)
-        for (unsigned p = 0; p < launched; ++p) {
-          int x = -1, y = -1;
-          CellForm form = CellForm::General;
-          if (!map_plane_thread(box, p, z, row_aligned, x, y, form)) continue;
-          if (x < 0 || x >= n[0] || y < 0 || y >= n[1]) {
-            ++out_of_box;
-            continue;
+        for (unsigned p0 = 0; p0 < launched; p0 += 32) {
+          bool warp_interior = true, warp_yz = true;
+          for (unsigned p = p0; p < p0 + 32; ++p) {
+            const bool valid = p < nxy;
+            const int x = valid ? int(p % unsigned(n[0])) : 0, y = valid ? int(p / unsigned(n[0])) : 0;
+            warp_interior = warp_interior && valid && is_interior(box, x, y, z);
+            warp_yz = warp_yz && valid && is_yz_interior(box, y, z);
           }
-          ++hits[std::size_t(z) * nxy + std::size_t(y) * std::size_t(n[0]) + std::size_t(x)];
-          const bool admissible = form == CellForm::General ? !is_interior(box, x, y, z)
-                                  : form == CellForm::YzInterior ? is_yz_interior(box, y, z) && !is_interior(box, x, y, z)
-                                                                 : is_interior(box, x, y, z);
-          const bool as_host = form == cell_form(box, x, y, z) || n[0] < 3 || n[1] < 3;
-          mismatched_forms += admissible && as_host ? 0 : 1;
-          interior_threads_seen += form == CellForm::Interior ? 1 : 0;
+          for (unsigned p = p0; p < p0 + 32; ++p) {
+            int x = -1, y = -1;
+            CellForm form = CellForm::General;
+            if (mapping == StepMapping::RowAligned) {
+              if (!map_row_aligned_thread(box, p, z, x, y, form)) continue;
+            } else {
+              if (p >= nxy) continue;
+              x = int(p % unsigned(n[0]));
+              y = int(p / unsigned(n[0]));
+              form = warp_interior ? CellForm::Interior : (warp_yz ? CellForm::YzInterior : CellForm::General);
+            }
+            if (x < 0 || x >= n[0] || y < 0 || y >= n[1]) {
+              ++out_of_box;
+              continue;
+            }
+            ++hits[std::size_t(z) * nxy + std::size_t(y) * std::size_t(n[0]) + std::size_t(x)];
+            const bool admissible = form == CellForm::General ? true
+                                    : form == CellForm::YzInterior ? is_yz_interior(box, y, z)
+                                                                   : is_interior(box, x, y, z);
+            inadmissible += admissible ? 0 : 1;
+            if (mapping == StepMapping::RowAligned && n[0] >= 3 && n[1] >= 3)
+              not_as_host += form == cell_form(box, x, y, z) ? 0 : 1;
+            interior_seen += form == CellForm::Interior ? 1 : 0;
+          }
         }
       EXPECT_EQ(out_of_box, 0);
-      EXPECT_EQ(mismatched_forms, 0);
+      EXPECT_EQ(inadmissible, 0);
+      EXPECT_EQ(not_as_host, 0);
       EXPECT_EQ(std::count(hits.begin(), hits.end(), 1), std::ptrdiff_t(hits.size()));
       const int interior = std::max(n[0] - 2, 0) * std::max(n[1] - 2, 0) * std::max(n[2] - 2, 0);
-      EXPECT_EQ(interior_threads_seen, interior);
+      if (mapping == StepMapping::RowAligned) EXPECT_EQ(interior_seen, interior);
+      else EXPECT_LE(interior_seen, interior);
     }
+  // The vote gives a 64-cell interior row segment of a 64 x 4 x 4 box no interior warp (every
+  // warp holds an x-edge cell); a 70-wide row has one fully interior warp of 32 (x = 32..63):
+  // checked by the counts above through EXPECT_LE only, the GPU tests compare the results.
 }
 
 // divide_plane_index() (multiply-high with a remainder fix-up) against integer division over

@@ -79,21 +79,30 @@ double max_difference(const std::vector<float>& a, const std::vector<float>& b, 
 TEST(LbmCudaConformance, MatchesLbmCpuAfter1000StepsFp32) {
   RHEO_REQUIRE_GPU();
   const SceneRun cpu = run_scene(cpu_backend(), "fp32", 1000, false);
-  for (bool fields_from_start : {false, true}) {
-    const SceneRun gpu = run_scene(cuda_backend(), "fp32", 1000, fields_from_start);
-    std::size_t where = 0;
-    const double d = max_difference(gpu.velocity, cpu.velocity, where);
-    double disturbance = 0;  // how far the flow is from uniform: the test is not trivial
-    for (std::size_t k = 0; k < cpu.velocity.size() / 3; ++k)
-      disturbance = std::fmax(disturbance, std::fabs(double(cpu.velocity[k]) - cpu.inflow_lattice * std::cos(kPi / 6)));
-    std::printf("fp32, fields %s: max |u_gpu - u_cpu| = %.3e lattice = %.3e of the inflow (at component-index %zu); "
-                "max |u_x - U_x| = %.3f of the inflow\n",
-                fields_from_start ? "every step" : "on demand", d, d / cpu.inflow_lattice, where,
-                disturbance / cpu.inflow_lattice);
-    // Acceptance (issue 4): max |du| <= 1e-5 of the inflow speed after 1000 steps.
-    EXPECT_LE(d, 1e-5 * cpu.inflow_lattice);
-    EXPECT_GT(disturbance, 0.05 * cpu.inflow_lattice);
-  }
+  // Both thread mappings where the build has both (the register-sweep build; the scene's model is
+  // the sweep model, BGK + Smagorinsky), else the default one.
+  std::vector<StepMapping> mappings{kDefaultStepMapping};
+  if (kRegisterSweepBuilt)
+    mappings.push_back(kDefaultStepMapping == StepMapping::WarpVote ? StepMapping::RowAligned : StepMapping::WarpVote);
+  else
+    std::printf("this build has only the default thread mapping (no RHEO_CUDA_REGISTER_SWEEP): checking that one\n");
+  for (const StepMapping mapping : mappings)
+    for (bool fields_from_start : {false, true}) {
+      const SceneRun gpu = run_scene(cuda_backend("fp32", mapping), "fp32", 1000, fields_from_start);
+      std::size_t where = 0;
+      const double d = max_difference(gpu.velocity, cpu.velocity, where);
+      double disturbance = 0;  // how far the flow is from uniform: the test is not trivial
+      for (std::size_t k = 0; k < cpu.velocity.size() / 3; ++k)
+        disturbance = std::fmax(disturbance, std::fabs(double(cpu.velocity[k]) - cpu.inflow_lattice * std::cos(kPi / 6)));
+      std::printf("fp32, %s mapping, fields %s: max |u_gpu - u_cpu| = %.3e lattice = %.3e of the inflow (at "
+                  "component-index %zu); max |u_x - U_x| = %.3f of the inflow\n",
+                  mapping == StepMapping::RowAligned ? "row-aligned" : "warp-vote",
+                  fields_from_start ? "every step" : "on demand", d, d / cpu.inflow_lattice, where,
+                  disturbance / cpu.inflow_lattice);
+      // Acceptance (issue 4): max |du| <= 1e-5 of the inflow speed after 1000 steps.
+      EXPECT_LE(d, 1e-5 * cpu.inflow_lattice);
+      EXPECT_GT(disturbance, 0.05 * cpu.inflow_lattice);
+    }
 }
 
 TEST(LbmCudaConformance, Fp16StorageErrorOnTheSameScene) {
