@@ -13,9 +13,9 @@
 namespace rheo::ibm::test {
 
 struct SwimResult {
-  double speed_bl = 0;      // mean forward speed over the last second, body lengths / s
+  double speed_bl = 0;      // mean forward speed over the last window (along its mean heading), body lengths / s
   double speed_previous_bl = 0;  // the same over the window before it (steadiness: equal when the speed is steady)
-  double tail_pp = 0;       // tail peak-to-peak lateral excursion over the last second, m
+  double tail_pp = 0;       // tail peak-to-peak excursion across the window's mean heading, m
   double strouhal = 0;      // f A / U
   double final_x = 0;
   double heading_pp = 0;    // peak-to-peak yaw of the head over the last second, rad
@@ -143,7 +143,13 @@ inline SwimResult swim_case(const SwimCase& c) {
   std::size_t tail_samples = 0;
   std::int32_t tail_link = 0;
   for (std::size_t i = 0; i < m0.count; ++i) tail_link = std::max(tail_link, m0.link[i]);
-  double x_previous = 0, x_start = 0, ymin = 1e9, ymax = -1e9, hmin = 1e9, hmax = -1e9, fx = 0, fy2 = 0, slip = 0;
+  double fx = 0, fy2 = 0, slip = 0, hmin = 1e9, hmax = -1e9;
+  // Root positions at the windows' starts and the tail marker / heading over the last window:
+  // speed and tail stroke are taken along and across the window's mean heading, so a fish that
+  // veers slowly over a long run is measured on its own swimming line (as the swim task does).
+  Eigen::Vector2d p_previous = Eigen::Vector2d::Zero(), p_start = Eigen::Vector2d::Zero();
+  std::vector<Eigen::Vector2d> tail_xy;
+  double heading_sum = 0;
   const std::size_t nj = joints.size();
   std::vector<double> jmin(nj, 1e9), jmax(nj, -1e9), tmin(nj, 1e9), tmax(nj, -1e9);
   SwimResult r;
@@ -152,14 +158,14 @@ inline SwimResult swim_case(const SwimCase& c) {
     const BodyState st = body->state();
     const auto target = tasks::gait::joint_targets(gp, length, joints, t);
     body->set_joint_torques(tasks::gait::pd_torques(gp, target, st.joint_positions, st.joint_velocities, effort));
-    if (i == steps - window) x_start = body->state().root.position.x();
-    if (i == steps - 2 * window) x_previous = body->state().root.position.x();
+    if (i == steps - window) p_start = body->state().root.position.head<2>();
+    if (i == steps - 2 * window) p_previous = body->state().root.position.head<2>();
     s.step();
     if (i >= steps - window) {
       const MarkerView m = body->markers();
       const BodyState now = body->state();
-      ymin = std::min(ymin, m.y[tail]);
-      ymax = std::max(ymax, m.y[tail]);
+      tail_xy.emplace_back(m.x[tail], m.y[tail]);
+      heading_sum += now.heading;
       hmin = std::min(hmin, now.heading);
       hmax = std::max(hmax, now.heading);
       const auto d = s.coupler->diagnostics();
@@ -225,9 +231,17 @@ inline SwimResult swim_case(const SwimCase& c) {
   const BodyState end = body->state();
   r.final_x = end.root.position.x();
   r.finite = std::isfinite(r.final_x);
-  const double U = (r.final_x - x_start) / c.window;
+  const double mean_heading = tail_xy.empty() ? 0.0 : heading_sum / double(tail_xy.size());
+  const Eigen::Vector2d along(std::cos(mean_heading), std::sin(mean_heading)), across(-along.y(), along.x());
+  const Eigen::Vector2d p_end = end.root.position.head<2>();
+  const double U = (p_end - p_start).dot(along) / c.window;
+  double ymin = 1e9, ymax = -1e9;
+  for (const auto& q : tail_xy) {
+    ymin = std::min(ymin, q.dot(across));
+    ymax = std::max(ymax, q.dot(across));
+  }
   r.speed_bl = U / length;
-  r.speed_previous_bl = steps >= 2 * window ? (x_start - x_previous) / c.window / length : 0.0;
+  r.speed_previous_bl = steps >= 2 * window ? (p_start - p_previous).dot(along) / c.window / length : 0.0;
   r.tail_pp = ymax - ymin;
   r.heading_pp = hmax - hmin;
   r.strouhal = U > 0 ? c.frequency * r.tail_pp / U : 0.0;

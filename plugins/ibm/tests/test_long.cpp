@@ -99,10 +99,10 @@ TEST(Long, SwimmingFineGridRoma3) {
 
 // The paper's grid (200 x 200 x 50, dx 2 cm, dt 4 ms, 10000 markers) with the 2-point hat kernel
 // (README, session 4). The free fish needs ~10 s to reach its speed here, so 12 s, speeds over the
-// last 2 s: measured 0.176 / 0.159 BL/s at 2 / 3 Hz (the 2 s before: 0.171 / 0.149; St 3.0 / 3.4)
-// against Peskin's 4-point kernel's 0.036 at 2 Hz. Bounds: forward at 0.1 BL/s or more at both
-// frequencies (about 60% of the lower measured value, 3x the 4-point kernel's), and steady: the
-// last two windows within 10% (measured 3% and 7%). Not asserted, because not met: the acceptance
+// last 2 s: measured 0.176 / 0.162 BL/s at 2 / 3 Hz (the 2 s before: 0.171 / 0.150; St 3.0 / 4.1;
+// 182 s) against Peskin's 4-point kernel's 0.036 at 2 Hz. Bounds: forward at 0.1 BL/s or more at
+// both frequencies (about 60% of the lower measured value, 3x the 4-point kernel's), and steady:
+// the last two windows within 10% (measured 3% and 7%). Not asserted, because not met: the acceptance
 // band (0.2-2 BL/s, St 0.2-1) and faster at 3 Hz (README).
 TEST(Long, SwimmingPapersGridHat2) {
   SwimResult r[2];
