@@ -70,7 +70,8 @@ if [[ "${BENCH_REGS:-x}" != "0" ]]; then
 fi
 if [[ -z "${SKIP_HOST:-}" ]]; then
   timeout 200 cmake --build "$build" -j "$(nproc)" --target rheo rheo_plugin_lbm_cpu rheo-conformance lbm_cuda_gpu_guard > "$logs/build_host.log" 2>&1 || echo "host build failed (see build_host.log)"
-  (cd "$build" && timeout 60 ctest -R 'conformance\.lbm_c' --output-on-failure 2>&1 | tail -8)
+  (cd "$build" && timeout 60 ctest -R 'conformance\.lbm_c' --output-on-failure > "$logs/conformance.log" 2>&1)
+  grep -E "Failure|Expected|Which is|FAILED|error|what\(\)|Value of|Actual|tests passed|Test +#" "$logs/conformance.log" | head -40
   rheo="$build/host/rheo"
   [[ -x "$rheo" ]] || rheo=$(find "$build" -maxdepth 3 -name rheo -type f -perm -u+x | head -1)
   if [[ -n "$rheo" ]]; then

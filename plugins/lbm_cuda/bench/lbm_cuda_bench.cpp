@@ -7,7 +7,7 @@
 // block * registers <= 65536); register budget 0 (the default, with any block list) is the
 // plugin's own default launch shape (default_launch_shape()), run once per case. --mapping: the
 // step's thread mapping (aa_step.hpp StepMapping: 0 row-aligned, 1 warp vote), each run for every
-// shape; the default is the plugin's (kDefaultStepMapping).
+// shape; without it the plugin's default (default_step_mapping()).
 #include "device_info.hpp"
 #include "lbm_cuda.hpp"
 
@@ -34,6 +34,9 @@ struct Case {
   bool force = false;   // hand out and fill the force field (the coupled configuration)
   bool fields = false;  // a consumer of velocity(): every step writes density and velocity
 };
+
+// --mapping value meaning "the plugin's default mapping" (no set_step_mapping call).
+constexpr unsigned kPluginMapping = 99;
 
 class StderrLogger : public rheo::Logger {
  public:
@@ -68,7 +71,7 @@ std::vector<Case> all_cases() {
 }
 
 double run_case(const Case& c, int steps, unsigned block, unsigned regs, double& copy_gbps, double& bytes_per_cell,
-                rheo::lbm_cuda::StepMapping mapping, rheo::lbm_cuda::LaunchShape& used, StderrLogger* log) {
+                unsigned mapping, rheo::lbm_cuda::LaunchShape& used, unsigned& used_mapping, StderrLogger* log) {
   Overrides o = c.overrides;
   o.push_back({"cells", c.cells});
   o.push_back({"max_speed", 0.6});
@@ -78,7 +81,7 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
   ctx.quiet = true;
   rheo::lbm_cuda::LbmCuda fluid(config, ctx);
   if (regs != 0) fluid.set_launch_shape(block, regs);
-  fluid.set_step_mapping(mapping);
+  if (mapping != kPluginMapping) fluid.set_step_mapping(rheo::lbm_cuda::StepMapping(mapping));
   rheo::Flow flow;
   flow.speed = 0.3;  // the paper's training range; lattice 0.06 at dx 0.02, dt 0.004
   flow.direction = 0.4;
@@ -104,6 +107,7 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fluid.check_health();
   used = fluid.launch_shape();
+  used_mapping = unsigned(fluid.step_mapping());
   const rheo::BenchInfo info = fluid.bench_info();
   copy_gbps = info.copy_gbps;
   bytes_per_cell = info.bytes_per_cell;
@@ -116,7 +120,7 @@ int main(int argc, char** argv) {
   int steps = 500;
   std::vector<unsigned> blocks{256};
   std::vector<unsigned> regs{0};
-  std::vector<unsigned> mappings{unsigned(rheo::lbm_cuda::kDefaultStepMapping)};
+  std::vector<unsigned> mappings{kPluginMapping};
   std::vector<std::string> only;
   for (int k = 1; k < argc; ++k) {
     const std::string a = argv[k];
@@ -154,10 +158,10 @@ int main(int argc, char** argv) {
           double copy = 0, bytes = 0;
           double mlups = 0;
           rheo::lbm_cuda::LaunchShape used;
+          unsigned used_mapping = 0;
           try {
-            if (mapping > 1) throw rheo::Error("mapping must be 0 (row-aligned) or 1 (warp vote)");
-            mlups = run_case(c, steps, block, r, copy, bytes, rheo::lbm_cuda::StepMapping(mapping), used,
-                             first ? &log : nullptr);
+            if (mapping > 1 && mapping != kPluginMapping) throw rheo::Error("mapping must be 0 (row-aligned) or 1 (warp vote)");
+            mlups = run_case(c, steps, block, r, copy, bytes, mapping, used, used_mapping, first ? &log : nullptr);
           } catch (const rheo::Error& e) {  // a budget this build does not have
             std::fprintf(stderr, "%-36s %5u %4u skipped: %s\n", c.name.c_str(), block, r, e.what());
             continue;
@@ -165,13 +169,13 @@ int main(int argc, char** argv) {
           first = false;
           const double fraction = mlups * 1e6 * bytes / (copy * 1e9);
           std::fprintf(stderr, "%-36s %5u %4u %10.0f %8.0f %9.0f %8.3f %4u%s\n", c.name.c_str(), used.block,
-                       used.max_registers, mlups, bytes, copy, fraction, mapping, r == 0 ? " default" : "");
+                       used.max_registers, mlups, bytes, copy, fraction, used_mapping, r == 0 ? " default" : "");
           std::printf("{\"case\":\"%s\",\"plugin\":\"lbm_cuda\",\"device\":\"%s\",\"cells\":[%lld,%lld,%lld],\"steps\":%d,"
                       "\"block\":%u,\"max_registers\":%u,\"mlups\":%.1f,\"bytes_per_cell\":%.1f,\"copy_gbps\":%.1f,"
                       "\"roofline_fraction\":%.4f,\"mapping\":\"%s\",\"default_shape\":%s}\n",
                       c.name.c_str(), dev.name.c_str(), static_cast<long long>(c.cells[0]),
                       static_cast<long long>(c.cells[1]), static_cast<long long>(c.cells[2]), steps, used.block,
-                      used.max_registers, mlups, bytes, copy, fraction, mapping == 0 ? "row_aligned" : "warp_vote",
+                      used.max_registers, mlups, bytes, copy, fraction, used_mapping == 0 ? "row_aligned" : "warp_vote",
                       r == 0 ? "true" : "false");
           std::fflush(stdout);
         }

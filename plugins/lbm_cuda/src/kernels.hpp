@@ -17,25 +17,32 @@ namespace rheo::lbm_cuda {
 // 48 and 56 were slower everywhere in the session-4 H100 sweep (FP16 at 48: 0.80 of 72's speed).
 inline constexpr unsigned kSweepRegisters[] = {64, 72, 80, 96, 128};
 
-// The thread mapping a scene gets (StepMapping, aa_step.hpp); the other one is built only with
-// RHEO_CUDA_REGISTER_SWEEP, for the default model (LbmCuda::set_step_mapping()).
-inline constexpr StepMapping kDefaultStepMapping = StepMapping::WarpVote;
 
 struct LaunchShape {
   unsigned block = 256;         // threads per block (one cell per thread), a multiple of 32
   unsigned max_registers = 64;  // one of kSweepRegisters; block * max_registers <= 65536
 };
 
-// The default launch shape per (velocity set, storage, force field): what the plugin uses, and the
-// only budgets a build without RHEO_CUDA_REGISTER_SWEEP compiles. Chosen from the H100 sweeps of
-// bench/gpu_session.sh (PERFORMANCE.md, "## lbm_cuda", session 4): the fastest (block, budget) of
-// the case at 256^3 (force: with the force field at 256^3 and the force + fields case of the
-// paper's grid, the coupled configuration). D3Q27 with force uses the D3Q27 entry without (no
-// bench case; more registers only help it). Selection is this table alone: no run-time tuning.
+// The default launch shape and thread mapping per (velocity set, storage, force field): what the
+// plugin uses, and the only budgets and mappings a build without RHEO_CUDA_REGISTER_SWEEP
+// compiles. From the H100 sweep of session 4 (PERFORMANCE.md, "## lbm_cuda", run 2, commit
+// 34b66fa): the fastest (block, budget, mapping) of the case at 256^3; with the force field the
+// force + fields case of the paper's grid (the coupled configuration training runs) decides.
+// MLUPS there: FP32 15,839 (WarpVote 128/80); FP32 + force + fields, paper grid, 12,992 (WarpVote
+// 128/96; 14,134 at 256^3 with force); FP16 25,313 (RowAligned 128/72); FP16 + force + fields,
+// paper grid, 18,783 (RowAligned 128/96); D3Q27 FP32 10,330 (WarpVote 128/128). D3Q27 FP16 was not
+// in that sweep: WarpVote 128/128 gave 11,323, the packed rim-separate mapping of run 1 16,595
+// at 128/128, so RowAligned (aligned, rim separate). D3Q27 with force uses the entry without (no
+// bench case). Selection is this table alone: no run-time tuning.
 constexpr LaunchShape default_launch_shape(int q, bool fp16, bool force) {
-  if (q == 27) return fp16 ? LaunchShape{128, 128} : LaunchShape{256, 128};
-  if (fp16) return force ? LaunchShape{128, 72} : LaunchShape{256, 72};
-  return force ? LaunchShape{256, 128} : LaunchShape{256, 96};
+  if (q == 27) return LaunchShape{128, 128};
+  if (fp16) return force ? LaunchShape{128, 96} : LaunchShape{128, 72};
+  return force ? LaunchShape{128, 96} : LaunchShape{128, 80};
+}
+constexpr StepMapping default_step_mapping(int q, bool fp16, bool force) {
+  (void)q;
+  (void)force;
+  return fp16 ? StepMapping::RowAligned : StepMapping::WarpVote;
 }
 
 #ifdef RHEO_CUDA_REGISTER_SWEEP

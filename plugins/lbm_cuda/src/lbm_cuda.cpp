@@ -105,7 +105,7 @@ StepArgs<S> LbmCuda::args(S* f) const {
   a.velocity = velocity_.data();
   a.cells = unsigned(params_.cell_count());
   a.all_fields = fields_every_step_;
-  a.mapping = mapping_;
+  a.mapping = step_mapping();
   a.box = box_;
   a.collision = collision_;
   for (int i = 0; i < 27; ++i) a.inlet[i] = inlet_[i];
@@ -258,11 +258,19 @@ void LbmCuda::write_fields(const std::filesystem::path& file) {
 void LbmCuda::synchronize() { RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_)); }
 
 void LbmCuda::set_step_mapping(StepMapping mapping) {
-  const bool sweep_model_here = sweep_model(params_.collision, params_.les);
-  if (mapping != kDefaultStepMapping && !(kRegisterSweepBuilt && sweep_model_here))
+  const int q = params_.q();
+  const bool fp16 = params_.precision == lbm::Precision::FP16;
+  const bool is_default = mapping == default_step_mapping(q, fp16, false) && mapping == default_step_mapping(q, fp16, true);
+  if (!is_default && !(kRegisterSweepBuilt && sweep_model(params_.collision, params_.les)))
     throw Error("lbm_cuda: this build has only the default thread mapping for this model "
                 "(-DRHEO_CUDA_REGISTER_SWEEP=ON builds both for BGK + Smagorinsky)");
   mapping_ = mapping;
+  mapping_set_ = true;
+}
+
+StepMapping LbmCuda::step_mapping() const {
+  if (mapping_set_) return mapping_;
+  return default_step_mapping(params_.q(), params_.precision == lbm::Precision::FP16, force_used_);
 }
 
 LaunchShape LbmCuda::launch_shape() const {

@@ -51,9 +51,10 @@ class LbmCuda final : public FluidSolver {
   void set_launch_shape(unsigned threads, unsigned max_registers);
   LaunchShape launch_shape() const;
   // Thread mapping of the step kernel (aa_step.hpp StepMapping; the same cells and results either
-  // way); default kDefaultStepMapping, the other one only in a RHEO_CUDA_REGISTER_SWEEP build.
+  // way); default default_step_mapping() of the lattice, storage and force use, the other one
+  // only in a RHEO_CUDA_REGISTER_SWEEP build (BGK + Smagorinsky).
   void set_step_mapping(StepMapping mapping);
-  StepMapping step_mapping() const { return mapping_; }
+  StepMapping step_mapping() const;
   // Bytes one step moves per cell with the current settings (populations, force, fields).
   double bytes_per_cell() const;
 
@@ -82,7 +83,8 @@ class LbmCuda final : public FluidSolver {
   DeviceBuffer<unsigned long long> health_;
   LaunchShape shape_{};
   bool shape_set_ = false;
-  StepMapping mapping_ = kDefaultStepMapping;  // set_launch_shape() was called: shape_ instead of the default
+  StepMapping mapping_ = StepMapping::WarpVote;
+  bool mapping_set_ = false;  // set_step_mapping() was called: mapping_ instead of the default  // set_launch_shape() was called: shape_ instead of the default
 
   std::int64_t steps_ = 0;
   bool force_used_ = false;         // force() was handed out: steps read the force field from then on

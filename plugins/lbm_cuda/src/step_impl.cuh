@@ -97,11 +97,12 @@ void launch_step_mapping(const StepArgs<S>& a, const LaunchShape& shape, cudaStr
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 void launch_step_variant(const StepArgs<S>& a, const LaunchShape& shape, cudaStream_t stream) {
-  if (a.mapping == kDefaultStepMapping)
-    return launch_step_mapping<VS, S, M, LES, FORCE, PULL, kDefaultStepMapping>(a, shape, stream);
+  constexpr StepMapping kDefaultMapping = default_step_mapping(VS::Q, sizeof(S) == 2, FORCE);
+  if (a.mapping == kDefaultMapping)
+    return launch_step_mapping<VS, S, M, LES, FORCE, PULL, kDefaultMapping>(a, shape, stream);
 #ifdef RHEO_CUDA_REGISTER_SWEEP
   constexpr StepMapping kOther =
-      kDefaultStepMapping == StepMapping::WarpVote ? StepMapping::RowAligned : StepMapping::WarpVote;
+      kDefaultMapping == StepMapping::WarpVote ? StepMapping::RowAligned : StepMapping::WarpVote;
   if constexpr (sweep_model(M, LES)) return launch_step_mapping<VS, S, M, LES, FORCE, PULL, kOther>(a, shape, stream);
 #endif
   throw rheo::Error("lbm_cuda: the other thread mapping is built only with RHEO_CUDA_REGISTER_SWEEP for BGK + Smagorinsky");

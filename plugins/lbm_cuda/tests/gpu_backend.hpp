@@ -5,6 +5,8 @@
 #include "lbm_cpu.hpp"
 #include "test_support.hpp"
 
+#include <optional>
+
 #include <rheo_lbm/validation.hpp>
 
 #include <cuda_runtime.h>
@@ -22,9 +24,9 @@ inline QuietLogger& test_logger() {
 }
 
 // precision: "fp32" or "fp16" replaces the scene's value (the cases are written for fp32).
-// mapping: the step kernel's thread mapping (the other one than kDefaultStepMapping exists only in
-// a RHEO_CUDA_REGISTER_SWEEP build, for BGK + Smagorinsky).
-inline val::Backend cuda_backend(const std::string& precision = "fp32", StepMapping mapping = kDefaultStepMapping) {
+// mapping: the step kernel's thread mapping (unset: the plugin's default; a non-default one exists
+// only in a RHEO_CUDA_REGISTER_SWEEP build, for BGK + Smagorinsky).
+inline val::Backend cuda_backend(const std::string& precision = "fp32", std::optional<StepMapping> mapping = {}) {
   val::Backend b;
   b.name = "lbm_cuda/" + precision;
   b.make = [precision, mapping](const Config& c) {
@@ -33,7 +35,7 @@ inline val::Backend cuda_backend(const std::string& precision = "fp32", StepMapp
     Context ctx;
     ctx.log = &test_logger();
     auto solver = std::make_unique<LbmCuda>(copy, ctx);
-    if (mapping != kDefaultStepMapping) solver->set_step_mapping(mapping);
+    if (mapping) solver->set_step_mapping(*mapping);
     return std::unique_ptr<FluidSolver>(std::move(solver));
   };
   // The solver works on its own non-blocking stream: finish everything queued before a copy.

@@ -81,12 +81,10 @@ TEST(LbmCudaConformance, MatchesLbmCpuAfter1000StepsFp32) {
   const SceneRun cpu = run_scene(cpu_backend(), "fp32", 1000, false);
   // Both thread mappings where the build has both (the register-sweep build; the scene's model is
   // the sweep model, BGK + Smagorinsky), else the default one.
-  std::vector<StepMapping> mappings{kDefaultStepMapping};
-  if (kRegisterSweepBuilt)
-    mappings.push_back(kDefaultStepMapping == StepMapping::WarpVote ? StepMapping::RowAligned : StepMapping::WarpVote);
-  else
-    std::printf("this build has only the default thread mapping (no RHEO_CUDA_REGISTER_SWEEP): checking that one\n");
-  for (const StepMapping mapping : mappings)
+  std::vector<std::optional<StepMapping>> mappings{std::nullopt};
+  if (kRegisterSweepBuilt) mappings = {StepMapping::RowAligned, StepMapping::WarpVote};
+  else std::printf("this build has only the default thread mapping (no RHEO_CUDA_REGISTER_SWEEP): checking that one\n");
+  for (const std::optional<StepMapping>& mapping : mappings)
     for (bool fields_from_start : {false, true}) {
       const SceneRun gpu = run_scene(cuda_backend("fp32", mapping), "fp32", 1000, fields_from_start);
       std::size_t where = 0;
@@ -96,7 +94,7 @@ TEST(LbmCudaConformance, MatchesLbmCpuAfter1000StepsFp32) {
         disturbance = std::fmax(disturbance, std::fabs(double(cpu.velocity[k]) - cpu.inflow_lattice * std::cos(kPi / 6)));
       std::printf("fp32, %s mapping, fields %s: max |u_gpu - u_cpu| = %.3e lattice = %.3e of the inflow (at "
                   "component-index %zu); max |u_x - U_x| = %.3f of the inflow\n",
-                  mapping == StepMapping::RowAligned ? "row-aligned" : "warp-vote",
+                  !mapping ? "default" : (*mapping == StepMapping::RowAligned ? "row-aligned" : "warp-vote"),
                   fields_from_start ? "every step" : "on demand", d, d / cpu.inflow_lattice, where,
                   disturbance / cpu.inflow_lattice);
       // Acceptance (issue 4): max |du| <= 1e-5 of the inflow speed after 1000 steps.
