@@ -52,6 +52,7 @@ struct Storage<float> {
   static constexpr const char* name = "fp32";
   RHEO_HD static RHEO_LBM_INLINE float load(const float* p) { return *p; }
   RHEO_HD static RHEO_LBM_INLINE void store(float* p, float v) { *p = v; }
+  RHEO_HD static RHEO_LBM_INLINE float round_trip(float v) { return v; }  // load(store(v))
 };
 
 template <>
@@ -61,6 +62,7 @@ struct Storage<__half> {
   static constexpr float kInverseScale = 1.0f / 32768.0f;
   RHEO_HD static RHEO_LBM_INLINE float load(const __half* p) { return __half2float(*p) * kInverseScale; }
   RHEO_HD static RHEO_LBM_INLINE void store(__half* p, float v) { *p = __float2half_rn(v * kScale); }
+  RHEO_HD static RHEO_LBM_INLINE float round_trip(float v) { return __half2float(__float2half_rn(v * kScale)) * kInverseScale; }
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -194,6 +196,39 @@ RHEO_HD RHEO_LBM_INLINE unsigned scatter_offset(int i, unsigned n, unsigned nx, 
   return PULL ? unsigned(i) * n + neighbour : unsigned(i) * n;
 }
 
+// Density and force-corrected velocity of an interior cell after a step, from its post-collision
+// populations: collision keeps the density and adds F to the momentum exactly (BGK, TRT and the
+// regularized model of lattice.hpp alike), so u = (sum c f* - F/2) / rho with the step's force.
+template <class VS>
+RHEO_HD RHEO_LBM_INLINE void moments_after_step(const float fstar[VS::Q], float fx, float fy, float fz,
+                                                float& rho, float& ux, float& uy, float& uz) {
+  float drho, jx, jy, jz;
+  lbm::moments<VS>(fstar, drho, jx, jy, jz);
+  // j* = j + F, so j + F/2 = j* - F/2: velocity_from_moments with -F.
+  lbm::velocity_from_moments(drho, jx, jy, jz, -fx, -fy, -fz, ux, uy, uz);
+  rho = drho + 1.0f;
+}
+
+// The fields of a cell without a face rule, written by a step that writes every cell's fields:
+// from its post-collision populations as stored (rounded to the storage type), exactly what
+// launch_fields() computes on demand, so the fields have the same bits either way (a consumer
+// that starts reading fields mid-run, or the conformance suite's reset-twice comparison, sees no
+// rounding-level jump). Cells with a face rule write collide()'s state in both modes.
+template <class VS, class S>
+RHEO_HD RHEO_LBM_INLINE void write_fields_from_post_collision(const StepArgs<S>& a, unsigned cell, const float f[VS::Q],
+                                                              float fx, float fy, float fz) {
+  float stored[VS::Q];
+  RHEO_UNROLL
+  for (int i = 0; i < VS::Q; ++i) stored[i] = Storage<S>::round_trip(f[i]);
+  float rho, ux, uy, uz;
+  moments_after_step<VS>(stored, fx, fy, fz, rho, ux, uy, uz);
+  const std::size_t n = a.cells;
+  a.density[cell] = rho;
+  a.velocity[cell] = ux;
+  a.velocity[n + cell] = uy;
+  a.velocity[2 * n + cell] = uz;
+}
+
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
   constexpr int Q = VS::Q;
@@ -220,13 +255,8 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
     fz = a.force[2 * n + cell];
   }
   const float tau_extra = sponge_extra_tau(a.box, a.collision, x, y, z);
-  const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
-  if (a.all_fields) {
-    a.density[cell] = state.drho + 1.0f;
-    a.velocity[cell] = state.ux;
-    a.velocity[n + cell] = state.uy;
-    a.velocity[2 * n + cell] = state.uz;
-  }
+  (void)lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
+  if (a.all_fields) write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
 
   // Scatter: PULL writes f*_i(x) to (x + c_i, i); in place writes f*_opp(i)(x) to (x, i).
   RHEO_UNROLL
@@ -339,11 +369,13 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_general(const StepArgs<S>& a, unsigned 
   bool boundary = false;
   RHEO_UNROLL
   for (int ax = 0; ax < 3; ++ax) boundary = boundary || links.rank_below[ax] != 0 || links.rank_above[ax] != 0;
-  if (a.all_fields || boundary) {
+  if (boundary) {
     a.density[cell] = state.drho + 1.0f;
     a.velocity[cell] = state.ux;
     a.velocity[n + cell] = state.uy;
     a.velocity[2 * n + cell] = state.uz;
+  } else if (a.all_fields) {
+    write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
   }
 
   // The outflow rule value of each direction whose source lies beyond an outflow face: what
@@ -525,17 +557,6 @@ RHEO_HD RHEO_LBM_INLINE void load_post_collision(const S* f, std::size_t n, unsi
   }
 }
 
-// Density and force-corrected velocity of an interior cell after a step, from its post-collision
-// populations: collision keeps the density and adds F to the momentum exactly (BGK, TRT and the
-// regularized model of lattice.hpp alike), so u = (sum c f* - F/2) / rho with the step's force.
-template <class VS>
-RHEO_HD RHEO_LBM_INLINE void moments_after_step(const float fstar[VS::Q], float fx, float fy, float fz,
-                                                float& rho, float& ux, float& uy, float& uz) {
-  float drho, jx, jy, jz;
-  lbm::moments<VS>(fstar, drho, jx, jy, jz);
-  // j* = j + F, so j + F/2 = j* - F/2: velocity_from_moments with -F.
-  lbm::velocity_from_moments(drho, jx, jy, jz, -fx, -fy, -fz, ux, uy, uz);
-  rho = drho + 1.0f;
-}
+
 
 }  // namespace rheo::lbm_cuda

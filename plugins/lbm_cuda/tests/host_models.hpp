@@ -117,6 +117,10 @@ class AaHost {
     ++steps_;
   }
 
+  // Every step writes every cell's fields (the plugin's mode once velocity() or density() was
+  // asked for), instead of the boundary cells' only.
+  void set_all_fields(bool on) { all_fields_ = on; }
+
   // How many cell updates ran the interior form, and the general form for y-z-interior cells.
   long interior_updates() const { return interior_updates_; }
   long yz_interior_updates() const { return yz_interior_updates_; }
@@ -173,7 +177,7 @@ class AaHost {
     a.density = rho_.data();
     a.velocity = u_.data();
     a.cells = unsigned(n_);
-    a.all_fields = false;
+    a.all_fields = all_fields_;
     a.box = s_.box;
     a.collision = s_.collision;
     const auto inlet = inflow_equilibrium<VS>(s_);
@@ -187,6 +191,7 @@ class AaHost {
   std::vector<S> f_;
   std::vector<float> u_, rho_;
   long steps_ = 0;
+  bool all_fields_ = false;
   long interior_updates_ = 0;
   long yz_interior_updates_ = 0;
 };

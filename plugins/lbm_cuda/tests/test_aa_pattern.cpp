@@ -9,6 +9,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <random>
 #include <string>
 #include <vector>
@@ -303,6 +304,37 @@ TEST(AaPattern, PlaneIndexDivisionIsExact) {
     for (unsigned p : {0u, d - 1u, d, (1u << 24) - 1u, (1u << 24) - 2u, (1u << 24) - d % (1u << 24), 12345678u})
       if (p < (1u << 24)) check(p, d);
   EXPECT_EQ(wrong, 0);
+}
+
+// The fields a step writes for every cell (the plugin's mode once a consumer asked for velocity())
+// have the same bits as the fields reconstructed on demand (launch_fields(): complete_fields()
+// here): otherwise a run whose consumer starts reading mid-way sees a rounding-level jump, and the
+// shared conformance suite's reset-twice comparison (velocity() switches the mode between its two
+// runs) fails on the GPU. Both storages, with a force field, inlet/outflow/walls and interior cells.
+template <class S>
+void expect_fields_every_step_match_on_demand() {
+  for (const BoxCase& b : {kBoxes[0], kBoxes[5]}) {
+    SCOPED_TRACE(std::string(b.name) + " " + Storage<S>::name);
+    const LatticeSetup setup = make_setup(b, 0.52f, 0.16f, true, 11);
+    AaHost<lbm::D3Q19, S, CollisionModel::BGK, LesModel::Smagorinsky, true> every(setup), on_demand(setup);
+    every.set_all_fields(true);
+    for (int step = 0; step < 7; ++step) {
+      every.step();
+      on_demand.step();
+    }
+    on_demand.complete_fields();
+    std::size_t differing = 0;
+    for (std::size_t k = 0; k < every.velocity().size(); ++k)
+      differing += std::memcmp(&every.velocity()[k], &on_demand.velocity()[k], sizeof(float)) != 0 ? 1 : 0;
+    for (std::size_t k = 0; k < every.density().size(); ++k)
+      differing += std::memcmp(&every.density()[k], &on_demand.density()[k], sizeof(float)) != 0 ? 1 : 0;
+    EXPECT_EQ(differing, 0u) << "of " << every.velocity().size() + every.density().size() << " field values";
+  }
+}
+
+TEST(AaPattern, FieldsEveryStepHaveTheBitsOfFieldsOnDemand) {
+  expect_fields_every_step_match_on_demand<float>();
+  expect_fields_every_step_match_on_demand<__half>();
 }
 
 }  // namespace
