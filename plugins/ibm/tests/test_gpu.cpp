@@ -54,9 +54,23 @@ TEST(Gpu, SphereDragMatchesCpuAndReference) {
 
 TEST(Gpu, SwimmingPapersGrid) {
   SKIP_WITHOUT_GPU();
-  const int threads = omp_get_max_threads();
-  const SwimResult slow = swim(2.0, {200, 200, 50}, 10000, 5.0, false, Backend::Cuda, threads);
-  const SwimResult fast = swim(3.0, {200, 200, 50}, 10000, 5.0, false, Backend::Cuda, threads);
+  // The swim scenes' set-up (kernel hat2) and the CPU long test's duration: the free fish needs
+  // ~10 s to reach its speed (plugins/ibm/README.md, session 4), so shorter runs report transients.
+  SwimResult result[2];
+  for (int k = 0; k < 2; ++k) {
+    SwimCase c;
+    c.frequency = k == 0 ? 2.0 : 3.0;
+    c.cells = {200, 200, 50};
+    c.markers = 10000;
+    c.seconds = 12.0;
+    c.window = 2.0;
+    c.coupler = {{"kernel", std::string("hat2")}};
+    c.backend = Backend::Cuda;
+    c.threads = omp_get_max_threads();
+    c.verbose = false;
+    result[k] = swim_case(c);
+  }
+  const SwimResult &slow = result[0], &fast = result[1];
   std::printf("swimming, paper's grid 200x200x50 on lbm_cuda, 10000 markers: 2 Hz: %.3f BL/s, tail %.3f m, St %.3f; 3 Hz: %.3f BL/s, tail %.3f m, St %.3f\n",
               slow.speed_bl, slow.tail_pp, slow.strouhal, fast.speed_bl, fast.tail_pp, fast.strouhal);
   for (const SwimResult* r : {&slow, &fast}) {
