@@ -57,6 +57,19 @@ struct SwimCase {
   double heave_amplitude = 0.0;  // m
 };
 
+// The swim scenes' set-up on the paper's grid (200 x 200 x 50, 10000 markers, kernel hat2) for
+// 12 s, speeds over the last 2 s: the free fish needs ~10 s to reach its speed (README, session 4).
+inline SwimCase papers_grid_swim_case(double frequency) {
+  SwimCase c;
+  c.frequency = frequency;
+  c.cells = {200, 200, 50};
+  c.markers = 10000;
+  c.seconds = 12.0;
+  c.window = 2.0;
+  c.coupler = {{"kernel", std::string("hat2")}};
+  return c;
+}
+
 inline SwimResult swim_case(const SwimCase& c) {
   Scene s;
   std::vector<std::pair<std::string, Value>> fluid = {{"cells", c.cells}, {"dx", c.dx}, {"dt", c.dt}, {"viscosity", 1e-4}, {"max_speed", 0.6}};

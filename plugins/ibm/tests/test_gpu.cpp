@@ -54,17 +54,10 @@ TEST(Gpu, SphereDragMatchesCpuAndReference) {
 
 TEST(Gpu, SwimmingPapersGrid) {
   SKIP_WITHOUT_GPU();
-  // The swim scenes' set-up (kernel hat2) and the CPU long test's duration: the free fish needs
-  // ~10 s to reach its speed (plugins/ibm/README.md, session 4), so shorter runs report transients.
+  // The CPU long test's case (Long.SwimmingPapersGridHat2) on lbm_cuda.
   SwimResult result[2];
   for (int k = 0; k < 2; ++k) {
-    SwimCase c;
-    c.frequency = k == 0 ? 2.0 : 3.0;
-    c.cells = {200, 200, 50};
-    c.markers = 10000;
-    c.seconds = 12.0;
-    c.window = 2.0;
-    c.coupler = {{"kernel", std::string("hat2")}};
+    SwimCase c = papers_grid_swim_case(k == 0 ? 2.0 : 3.0);
     c.backend = Backend::Cuda;
     c.threads = omp_get_max_threads();
     c.verbose = false;

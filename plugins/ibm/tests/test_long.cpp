@@ -106,16 +106,7 @@ TEST(Long, SwimmingFineGridRoma3) {
 // band (0.2-2 BL/s, St 0.2-1) and faster at 3 Hz (README).
 TEST(Long, SwimmingPapersGridHat2) {
   SwimResult r[2];
-  for (int k = 0; k < 2; ++k) {
-    SwimCase c;
-    c.frequency = k == 0 ? 2.0 : 3.0;
-    c.cells = {200, 200, 50};
-    c.markers = 10000;
-    c.seconds = 12.0;
-    c.window = 2.0;
-    c.coupler = {{"kernel", std::string("hat2")}};
-    r[k] = swim_case(c);
-  }
+  for (int k = 0; k < 2; ++k) r[k] = swim_case(papers_grid_swim_case(k == 0 ? 2.0 : 3.0));
   std::printf("swimming, paper's grid, hat2, 12 s: 2 Hz: %.3f BL/s (before %.3f), tail %.3f m, St %.2f, yaw %.2f; "
               "3 Hz: %.3f BL/s (before %.3f), tail %.3f m, St %.2f, yaw %.2f\n",
               r[0].speed_bl, r[0].speed_previous_bl, r[0].tail_pp, r[0].strouhal, r[0].heading_pp, r[1].speed_bl,
