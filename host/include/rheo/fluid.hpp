@@ -48,6 +48,14 @@ struct Flow {
   double speed = 0;
 };
 
+// A box of cells: x in [lo[0], hi[0]), y in [lo[1], hi[1]), z in [lo[2], hi[2]) (empty when any
+// hi <= lo).
+struct CellBox {
+  int lo[3] = {0, 0, 0};
+  int hi[3] = {0, 0, 0};
+  bool empty() const { return hi[0] <= lo[0] || hi[1] <= lo[1] || hi[2] <= lo[2]; }
+};
+
 // Numbers a benchmark needs to put throughput against the hardware.
 struct BenchInfo {
   double bytes_per_cell = 0;  // bytes moved per cell and step by one step() (read + write)
@@ -100,6 +108,20 @@ class RHEO_EXPORT FluidSolver : public Plugin {
   virtual bool set_equilibrium(const float* density, const float* velocity) {
     (void)density;
     (void)velocity;
+    return false;
+  }
+
+  // Optional (device backends; a coupler that overlaps its work with the fluid step): enqueue now,
+  // on stream(), the coming step's update of every cell OUTSIDE `box`; the next step() then
+  // updates only the cells inside it and completes the step (steps_done() advances there, once).
+  // The result is bitwise that of a plain step() (each cell's update reads and writes only
+  // locations no other cell's update of the same step touches), provided that nothing the cells
+  // outside the box read changes in between: the caller keeps the force field outside the box as
+  // it is, and no reset(), set_flow(), set_equilibrium() or clear_force() comes before that step()
+  // (fields read in between hold the coming step's values outside the box). Returns false when the
+  // backend does not support it (the default): nothing was done, the next step() updates every cell.
+  virtual bool step_outside(const CellBox& box) {
+    (void)box;
     return false;
   }
 
