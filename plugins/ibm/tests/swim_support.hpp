@@ -7,8 +7,15 @@
 #include <rheo_tasks/gait.hpp>
 
 #include <algorithm>
-#include <numbers>
 #include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <map>
+#include <numbers>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <string>
 
 namespace rheo::ibm::test {
 
@@ -55,6 +62,9 @@ struct SwimCase {
   Joints joints = Joints::Pd;
   double tow_speed = 0.0;  // m/s
   double heave_amplitude = 0.0;  // m
+  double wavelength = 1.0;          // gait: body wave length, body lengths
+  std::vector<double> kp_scale;     // gait: per-joint kp multipliers (empty: all 1)
+  double rate_feedforward = 0.0;    // gait: N m s/rad times the target joint rate (see gait.hpp)
 };
 
 // The swim scenes' set-up on the paper's grid (200 x 200 x 50, 10000 markers, kernel hat2) for
@@ -99,6 +109,9 @@ inline SwimResult swim_case(const SwimCase& c) {
   gp.kp = c.kp;
   gp.kd = c.kd;
   gp.amplitude_scale = c.amplitude;
+  gp.wavelength = c.wavelength;
+  gp.kp_scale = c.kp_scale;
+  gp.rate_feedforward = c.rate_feedforward;
   const auto joints = body->joint_arclengths();
   const auto effort = body->effort_limits();
   const double length = body->length();
@@ -270,6 +283,171 @@ inline SwimResult swim_case(const SwimCase& c) {
     r.joint_target_pp.push_back(tmax[j] - tmin[j]);
   }
   return r;
+}
+
+// The experiments' keys (Long.SwimExperiment reads each as env SWIM_<KEY>; GpuExperiment.SwimVariants
+// takes them from SWIM_VARIANTS). A key absent leaves the case as it is.
+//   case:   F (Hz), T (s), WINDOW (s), CELLS (nx,ny,nz), DX (m), DT (s), MARKERS, VERBOSE (print every
+//           N steps), PROFILE (1: flow profiles at the end), ROOT (free | fixed | towed | heave),
+//           HEAVE (m), TOW (m/s), JOINTS (pd | prescribed | straight)
+//   gait:   KP (N m/rad), KPJ (per-joint kp multipliers, one per joint), KD, KDT (target-rate
+//           feed-forward, N m s/rad), AMP (envelope scale), WAVELENGTH (body lengths)
+//   body:   DAMP (joint_damping), INSET (marker_inset, m), EFFORT (effort_limit, N m), LIMITS
+//           (joint_limits, rad), PASSIVE (passive_joint_positions, fractions of L), PSTIFF, PDAMP
+//           (passive stiffness / damping), SUBSTEPS
+//   coupler: RELAX, ITER, THICK, COUPLING (implicit | explicit), TWOSTEP (0 | 1), KERNEL
+//   fluid:  NU (m^2/s), CSMAG, SPONGE (cells), COLLISION, LES, VELSET (D3Q19 | D3Q27)
+// Lists take ',' (or 'x' / '/': CELLS=200x200x50).
+inline const std::vector<std::string>& swim_keys() {
+  static const std::vector<std::string> keys = {
+      "F", "T", "WINDOW", "CELLS", "DX", "DT", "MARKERS", "VERBOSE", "PROFILE", "ROOT", "HEAVE", "TOW", "JOINTS",
+      "KP", "KPJ", "KD", "KDT", "AMP", "WAVELENGTH", "DAMP", "INSET", "EFFORT", "LIMITS", "PASSIVE", "PSTIFF", "PDAMP",
+      "SUBSTEPS", "RELAX", "ITER", "THICK", "COUPLING", "TWOSTEP", "KERNEL", "NU", "CSMAG", "SPONGE", "COLLISION", "LES",
+      "VELSET"};
+  return keys;
+}
+
+using SwimLookup = std::function<std::optional<std::string>(const std::string& key)>;
+
+// Applies the keys `get` knows to `c`; a value that does not parse throws std::invalid_argument
+// naming the key.
+inline void apply_swim_keys(SwimCase& c, const SwimLookup& get) {
+  auto number = [&](const std::string& key, const std::string& v) {
+    std::size_t used = 0;
+    double x = 0;
+    try {
+      x = std::stod(v, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != v.size()) throw std::invalid_argument("swim key " + key + ": '" + v + "' is not a number");
+    return x;
+  };
+  auto list = [&](const std::string& key, std::string v) {
+    std::replace(v.begin(), v.end(), 'x', ',');
+    std::replace(v.begin(), v.end(), '/', ',');
+    std::vector<double> out;
+    std::stringstream in(v);
+    std::string item;
+    while (std::getline(in, item, ',')) out.push_back(number(key, item));
+    return out;
+  };
+  auto real = [&](const std::string& key, double& target) {
+    if (auto v = get(key)) target = number(key, *v);
+  };
+  auto fluid = [&](const std::string& name, Value v) {
+    auto same = std::find_if(c.fluid_extra.begin(), c.fluid_extra.end(), [&](const auto& f) { return f.first == name; });
+    if (same != c.fluid_extra.end()) same->second = std::move(v);
+    else c.fluid_extra.emplace_back(name, std::move(v));
+  };
+  auto choice = [&](const std::string& key, const std::string& v, std::initializer_list<const char*> valid) {
+    for (const char* x : valid)
+      if (v == x) return;
+    std::string all;
+    for (const char* x : valid) all += std::string(all.empty() ? "" : " | ") + x;
+    throw std::invalid_argument("swim key " + key + ": '" + v + "' is not one of " + all);
+  };
+
+  if (auto v = get("CELLS")) {
+    const auto n = list("CELLS", *v);
+    if (n.size() != 3) throw std::invalid_argument("swim key CELLS: needs nx,ny,nz, got '" + *v + "'");
+    c.cells = {std::int64_t(n[0]), std::int64_t(n[1]), std::int64_t(n[2])};
+  }
+  real("F", c.frequency);
+  real("T", c.seconds);
+  real("WINDOW", c.window);
+  real("DX", c.dx);
+  real("DT", c.dt);
+  if (auto v = get("MARKERS")) c.markers = int(number("MARKERS", *v));
+  if (auto v = get("VERBOSE")) {
+    const int every = int(number("VERBOSE", *v));
+    c.verbose = every != 0;
+    c.verbose_every = std::max(1, every);
+  }
+  if (auto v = get("PROFILE")) c.profile = number("PROFILE", *v) != 0;
+  if (auto v = get("ROOT")) {
+    choice("ROOT", *v, {"free", "fixed", "towed", "heave"});
+    c.root = *v == "fixed" ? Root::Fixed : *v == "towed" ? Root::Towed : *v == "heave" ? Root::Heave : Root::Free;
+  }
+  real("HEAVE", c.heave_amplitude);
+  real("TOW", c.tow_speed);
+  if (auto v = get("JOINTS")) {
+    choice("JOINTS", *v, {"pd", "prescribed", "straight"});
+    c.joints = *v == "prescribed" ? Joints::Prescribed : *v == "straight" ? Joints::Straight : Joints::Pd;
+  }
+  real("KP", c.kp);
+  if (auto v = get("KPJ")) c.kp_scale = list("KPJ", *v);
+  real("KD", c.kd);
+  real("KDT", c.rate_feedforward);
+  real("AMP", c.amplitude);
+  real("WAVELENGTH", c.wavelength);
+  real("DAMP", c.joint_damping);
+  if (auto v = get("INSET")) c.body_extra["marker_inset"] = number("INSET", *v);
+  if (auto v = get("EFFORT")) c.body_extra["effort_limit"] = number("EFFORT", *v);
+  if (auto v = get("LIMITS")) c.body_extra["joint_limits"] = list("LIMITS", *v);
+  if (auto v = get("PASSIVE")) c.body_extra["passive_joint_positions"] = list("PASSIVE", *v);
+  if (auto v = get("PSTIFF")) c.body_extra["passive_stiffness"] = number("PSTIFF", *v);
+  if (auto v = get("PDAMP")) c.body_extra["passive_damping"] = number("PDAMP", *v);
+  if (auto v = get("SUBSTEPS")) c.body_extra["substeps"] = std::int64_t(number("SUBSTEPS", *v));
+  if (auto v = get("RELAX")) c.coupler["relaxation"] = number("RELAX", *v);
+  if (auto v = get("ITER")) c.coupler["iterations"] = std::int64_t(number("ITER", *v));
+  if (auto v = get("THICK")) c.coupler["thickness"] = number("THICK", *v);
+  if (auto v = get("COUPLING")) c.coupler["coupling"] = *v;
+  if (auto v = get("TWOSTEP")) c.coupler["two_step_prediction"] = number("TWOSTEP", *v) != 0;
+  if (auto v = get("KERNEL")) c.coupler["kernel"] = *v;
+  if (auto v = get("NU")) fluid("viscosity", number("NU", *v));
+  if (auto v = get("CSMAG")) fluid("smagorinsky_constant", number("CSMAG", *v));
+  if (auto v = get("SPONGE")) fluid("sponge_cells", std::int64_t(number("SPONGE", *v)));
+  if (auto v = get("COLLISION")) fluid("collision", *v);
+  if (auto v = get("LES")) fluid("les", *v);
+  if (auto v = get("VELSET")) fluid("velocity_set", *v);
+}
+
+// SWIM_<KEY> from the environment.
+inline std::optional<std::string> swim_env(const std::string& key) {
+  const char* v = std::getenv(("SWIM_" + key).c_str());
+  if (!v) return std::nullopt;
+  return std::string(v);
+}
+
+struct SwimVariant {
+  std::string label;
+  std::map<std::string, std::string> keys;
+};
+
+// "label:KEY=value,KEY=value;label2:..." (';' between variants; ',' between keys, and inside a
+// list value: a piece without '=' continues the value before it, so CELLS=200,200,50 works).
+// An unknown key throws std::invalid_argument.
+inline std::vector<SwimVariant> parse_swim_variants(const std::string& text) {
+  std::vector<SwimVariant> out;
+  std::stringstream variants(text);
+  std::string one;
+  while (std::getline(variants, one, ';')) {
+    one.erase(0, one.find_first_not_of(" \n\t"));
+    if (one.empty()) continue;
+    SwimVariant v;
+    const std::size_t colon = one.find(':');
+    v.label = colon == std::string::npos ? "" : one.substr(0, colon);
+    const std::string body = colon == std::string::npos ? one : one.substr(colon + 1);
+    std::stringstream pieces(body);
+    std::string piece, last;
+    while (std::getline(pieces, piece, ',')) {
+      const std::size_t eq = piece.find('=');
+      if (eq == std::string::npos) {
+        if (last.empty()) throw std::invalid_argument("swim variant '" + one + "': '" + piece + "' is not KEY=value");
+        v.keys[last] += "," + piece;
+        continue;
+      }
+      last = piece.substr(0, eq);
+      const auto& known = swim_keys();
+      if (std::find(known.begin(), known.end(), last) == known.end())
+        throw std::invalid_argument("swim variant '" + one + "': unknown key " + last);
+      v.keys[last] = piece.substr(eq + 1);
+    }
+    if (v.label.empty()) v.label = body;
+    out.push_back(std::move(v));
+  }
+  return out;
 }
 
 inline SwimResult swim(double frequency, std::vector<std::int64_t> cells, int markers, double seconds, bool verbose = true,

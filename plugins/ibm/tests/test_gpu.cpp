@@ -352,3 +352,55 @@ TEST(GpuExperiment, DISABLED_SwimSweep) {
     }
   }
 }
+
+// Hand experiment on the GPU host (run with --gtest_also_run_disabled_tests): a list of variants
+// of the paper-grid swimmer on lbm_cuda, env SWIM_VARIANTS = "label:KEY=value,KEY=value;label2:..."
+// with the keys of Long.SwimExperiment (swim_keys(), swim_support.hpp) without the SWIM_ prefix.
+// Each variant starts from papers_grid_swim_case (200 x 200 x 50, 10000 markers, hat2, 12 s, last
+// 2 s) on Backend::Cuda; env SWIM_<KEY> set outside the list apply to every variant first (e.g.
+// SWIM_T). One line per variant; a failing variant prints its error and the next one runs.
+TEST(GpuExperiment, DISABLED_SwimVariants) {
+  SKIP_WITHOUT_GPU();
+  const char* text = std::getenv("SWIM_VARIANTS");
+  if (!text) GTEST_SKIP() << "set SWIM_VARIANTS";
+  std::vector<SwimVariant> variants;
+  try {
+    variants = parse_swim_variants(text);
+  } catch (const std::exception& e) {
+    FAIL() << e.what();
+  }
+  std::printf("variants: %zu\n", variants.size());
+  const auto all_start = std::chrono::steady_clock::now();
+  for (const SwimVariant& v : variants) {
+    const auto start = std::chrono::steady_clock::now();
+    try {
+      SwimCase c = papers_grid_swim_case(2.0);
+      c.backend = Backend::Cuda;
+      c.threads = omp_get_max_threads();
+      c.verbose = false;
+      apply_swim_keys(c, swim_env);
+      apply_swim_keys(c, [&](const std::string& key) -> std::optional<std::string> {
+        const auto it = v.keys.find(key);
+        if (it == v.keys.end()) return std::nullopt;
+        return it->second;
+      });
+      const SwimResult r = swim_case(c);
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      std::string joints;
+      for (std::size_t j = 0; j < r.joint_pp.size(); ++j) {
+        char b[48];
+        std::snprintf(b, sizeof b, "%s%.3f/%.3f", j ? " " : "", r.joint_pp[j], r.joint_target_pp[j]);
+        joints += b;
+      }
+      std::printf("variant %-16s f %.1f: %7.3f BL/s (before %7.3f), tail %.4f m, St %6.2f, yaw pp %.3f rad, joints %s, "
+                  "force_x %.4f N, %s, %.1f s\n",
+                  v.label.c_str(), c.frequency, r.speed_bl, r.speed_previous_bl, r.tail_pp, r.strouhal, r.heading_pp,
+                  joints.c_str(), r.force_x, r.finite ? "finite" : "NOT FINITE", wall);
+    } catch (const std::exception& e) {
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      std::printf("variant %-16s failed after %.1f s: %s\n", v.label.c_str(), wall, e.what());
+    }
+    std::fflush(stdout);
+  }
+  std::printf("variants done: %.1f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - all_start).count());
+}

@@ -118,44 +118,14 @@ TEST(Long, SwimmingPapersGridHat2) {
   }
 }
 
-// Hand experiments (README "Why the fish did not swim"): env SWIM_F, SWIM_KP, SWIM_KD, SWIM_DAMP,
-// SWIM_T, SWIM_CELLS (nx,ny,nz), SWIM_MARKERS, SWIM_RELAX, SWIM_SPONGE, SWIM_DX, SWIM_DT,
-// SWIM_ROOT (free | fixed | towed | heave), SWIM_HEAVE (m), SWIM_JOINTS (pd | prescribed | straight), SWIM_TOW (m/s),
-// SWIM_AMP, SWIM_ITER, SWIM_THICK, SWIM_COUPLING (implicit | explicit), SWIM_VERBOSE (print every N steps),
-// SWIM_COLLISION, SWIM_LES, SWIM_NU, SWIM_CSMAG (fluid keys), SWIM_TWOSTEP (0: one-step prediction), SWIM_PROFILE,
-// SWIM_INSET (fish marker_inset, m), SWIM_KERNEL (peskin4 | roma3 | hat2), SWIM_WINDOW (s, averaging window; the
-// speed over the window before it is printed too).
+// Hand experiments (README "Why the fish did not swim"): every SWIM_<KEY> of the environment, the
+// keys listed at swim_keys() (swim_support.hpp), e.g. SWIM_F, SWIM_T, SWIM_CELLS (nx,ny,nz),
+// SWIM_KERNEL, SWIM_RELAX, SWIM_ROOT (free | fixed | towed | heave), SWIM_JOINTS, SWIM_VERBOSE
+// (print every N steps). From SwimCase's defaults (coarse box, peskin4, 2000 markers, 3 s, window 1 s).
 TEST(Long, SwimExperiment) {
-  auto env = [](const char* k, double d) { const char* v = std::getenv(k); return v ? std::atof(v) : d; };
-  auto envs = [](const char* k, const char* d) { const char* v = std::getenv(k); return std::string(v ? v : d); };
   SwimCase c;
-  if (const char* cells = std::getenv("SWIM_CELLS")) std::sscanf(cells, "%ld,%ld,%ld", &c.cells[0], &c.cells[1], &c.cells[2]);
-  c.frequency = env("SWIM_F", 2.0);
-  c.markers = int(env("SWIM_MARKERS", 2000));
-  c.seconds = env("SWIM_T", 3.0);
-  c.verbose = env("SWIM_VERBOSE", 0) != 0;
-  c.verbose_every = std::max(1, int(env("SWIM_VERBOSE", 50)));
-  c.kp = env("SWIM_KP", 1.0);
-  c.kd = env("SWIM_KD", 0.0);
-  c.joint_damping = env("SWIM_DAMP", 0.005);
-  c.amplitude = env("SWIM_AMP", 1.0);
-  c.dx = env("SWIM_DX", 0.02);
-  c.dt = env("SWIM_DT", 0.004);
-  c.coupler = {{"relaxation", env("SWIM_RELAX", 0.5)}, {"iterations", std::int64_t(env("SWIM_ITER", 1))},
-               {"thickness", env("SWIM_THICK", 1.0)}, {"coupling", envs("SWIM_COUPLING", "implicit")},
-               {"two_step_prediction", env("SWIM_TWOSTEP", 1) != 0}, {"kernel", envs("SWIM_KERNEL", "peskin4")}};
-  c.fluid_extra = {{"sponge_cells", std::int64_t(env("SWIM_SPONGE", 8))}, {"collision", envs("SWIM_COLLISION", "bgk")},
-                   {"les", envs("SWIM_LES", "smagorinsky")}};
-  if (std::getenv("SWIM_NU")) c.fluid_extra.push_back({"viscosity", env("SWIM_NU", 1e-4)});
-  if (std::getenv("SWIM_CSMAG")) c.fluid_extra.push_back({"smagorinsky_constant", env("SWIM_CSMAG", 0.1)});
-  const std::string root = envs("SWIM_ROOT", "free"), joints = envs("SWIM_JOINTS", "pd");
-  c.root = root == "fixed" ? Root::Fixed : root == "towed" ? Root::Towed : root == "heave" ? Root::Heave : Root::Free;
-  c.heave_amplitude = env("SWIM_HEAVE", 0.01);
-  c.joints = joints == "prescribed" ? Joints::Prescribed : joints == "straight" ? Joints::Straight : Joints::Pd;
-  c.tow_speed = env("SWIM_TOW", 0.0);
-  c.profile = env("SWIM_PROFILE", 0) != 0;
-  c.body_extra = {{"marker_inset", env("SWIM_INSET", 0.0)}};
-  c.window = env("SWIM_WINDOW", 1.0);
+  apply_swim_keys(c, swim_env);
+  const std::string root = swim_env("ROOT").value_or("free"), joints = swim_env("JOINTS").value_or("pd");
   const SwimResult r = swim_case(c);
   std::printf("  speed over the window before the last: %.3f BL/s\n", r.speed_previous_bl);
   std::printf("experiment: root %s joints %s f %.1f: %.3f BL/s, tail %.4f m, St %.3f, head yaw pp %.3f rad, force_x %.5f N, "

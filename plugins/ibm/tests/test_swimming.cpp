@@ -101,3 +101,37 @@ TEST(SwimmingValidation, NarrowerKernelLowersLateralAddedMass) {
   EXPECT_GT(mass[1], 1.5);
   EXPECT_GT(mass[0], 1.5);
 }
+
+// The experiments' key parsing (Long.SwimExperiment and GpuExperiment.DISABLED_SwimVariants share
+// it): a list value may keep its commas, keys land in the case, bad input is refused by name.
+TEST(Swimming, ExperimentKeysParse) {
+  const auto v = parse_swim_variants("base:F=3,CELLS=150,50,30,KERNEL=roma3;kpj:KPJ=29x12.8x4.8x1.37,NU=1e-6,VELSET=D3Q27");
+  ASSERT_EQ(v.size(), 2u);
+  EXPECT_EQ(v[0].label, "base");
+  EXPECT_EQ(v[0].keys.at("CELLS"), "150,50,30");
+  SwimCase c = papers_grid_swim_case(2.0);
+  auto from = [](const SwimVariant& x) {
+    return [&x](const std::string& k) -> std::optional<std::string> {
+      const auto it = x.keys.find(k);
+      return it == x.keys.end() ? std::nullopt : std::optional<std::string>(it->second);
+    };
+  };
+  apply_swim_keys(c, from(v[0]));
+  EXPECT_EQ(c.frequency, 3.0);
+  EXPECT_EQ(c.cells, (std::vector<std::int64_t>{150, 50, 30}));
+  EXPECT_EQ(std::get<std::string>(c.coupler.at("kernel")), "roma3");
+  EXPECT_EQ(c.markers, 10000);  // untouched keys keep the base case
+  apply_swim_keys(c, from(v[1]));
+  EXPECT_EQ(c.kp_scale, (std::vector<double>{29, 12.8, 4.8, 1.37}));
+  ASSERT_EQ(c.fluid_extra.size(), 2u);
+  EXPECT_EQ(std::get<double>(c.fluid_extra[0].second), 1e-6);
+  EXPECT_THROW(parse_swim_variants("x:NOPE=1"), std::invalid_argument);
+  EXPECT_THROW(apply_swim_keys(c, [](const std::string& k) -> std::optional<std::string> {
+                 return k == "KP" ? std::optional<std::string>("1.5e") : std::nullopt;
+               }),
+               std::invalid_argument);
+  EXPECT_THROW(apply_swim_keys(c, [](const std::string& k) -> std::optional<std::string> {
+                 return k == "ROOT" ? std::optional<std::string>("tethered") : std::nullopt;
+               }),
+               std::invalid_argument);
+}

@@ -42,6 +42,14 @@ struct GaitParams {
   // use the same.
   double kp = 1.0;               // PD stiffness, N m / rad
   double kd = 0.0;               // PD damping, N m s / rad
+  // Per-joint multipliers of kp (empty: 1 for every joint), e.g. in proportion to each joint's
+  // distal inertia so that every joint has the same natural frequency.
+  std::vector<double> kp_scale;
+  // rate_feedforward * (target rate) added to the torque, N m s / rad. With the body's
+  // joint_damping set to the same value the pair is a PD with damping toward the target rate
+  // whose -kd v part is integrated inside the body's substeps (stable for any kd) and whose
+  // +kd v* part is a held feed-forward (no state in it, so it cannot go unstable).
+  double rate_feedforward = 0.0;
   SegmentAngle segment_angle = SegmentAngle::Chord;
 };
 
@@ -152,9 +160,14 @@ inline std::vector<double> pd_torques(const GaitParams& p, const JointTargets& t
                                 std::to_string(q.size()) + " joint angles, " +
                                 std::to_string(q_dot.size()) + " joint rates and " +
                                 std::to_string(effort_limits.size()) + " effort limits");
+  if (!p.kp_scale.empty() && p.kp_scale.size() != n)
+    throw std::invalid_argument("gait: " + std::to_string(p.kp_scale.size()) + " kp scales for " +
+                                std::to_string(n) + " joints");
   std::vector<double> tau(n);
   for (std::size_t j = 0; j < n; ++j) {
-    const double raw = p.kp * (target.angle[j] - q[j]) + p.kd * (target.rate[j] - q_dot[j]);
+    const double kp = p.kp * (p.kp_scale.empty() ? 1.0 : p.kp_scale[j]);
+    const double raw = kp * (target.angle[j] - q[j]) + p.kd * (target.rate[j] - q_dot[j]) +
+                       p.rate_feedforward * target.rate[j];
     tau[j] = std::clamp(raw, -effort_limits[j], effort_limits[j]);
   }
   return tau;
