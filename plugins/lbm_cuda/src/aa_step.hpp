@@ -80,6 +80,19 @@ struct Storage<__half> {
 // H100 against 0.83 aligned: every warp's accesses straddled sectors.)
 enum class StepMapping : unsigned { RowAligned = 0, WarpVote = 1 };
 
+// A box of cells [lo, hi) per axis (empty when some hi <= lo): the region of a split step
+// (rheo::FluidSolver::step_outside; box_step.cuh). Each cell's update reads and writes only
+// locations no other cell's update of the same step touches (above), so a step may run as the
+// cells outside the region, then those inside, bitwise equal to one launch over all.
+struct StepRegion {
+  int lo[3] = {0, 0, 0};
+  int hi[3] = {0, 0, 0};
+};
+
+RHEO_HD RHEO_LBM_INLINE bool in_step_region(const StepRegion& r, int x, int y, int z) {
+  return x >= r.lo[0] && x < r.hi[0] && y >= r.lo[1] && y < r.hi[1] && z >= r.lo[2] && z < r.hi[2];
+}
+
 template <class S>
 struct StepArgs {
   S* f = nullptr;               // Q * cells populations, component i at f + i * cells
@@ -93,6 +106,10 @@ struct StepArgs {
   lbm::BoxBoundary box{};
   lbm::CollisionParams collision{};
   float inlet[27] = {};          // shifted equilibrium at (rho 1, inflow velocity)
+  // Split step: region_only false: the step kernel skips the cells of `region` (empty: none);
+  // true: only the cells of `region` are updated (box_step.cuh).
+  StepRegion region{};
+  bool region_only = false;
 };
 
 // Sources of the Q directions of cell (x, y, z): kind and the linear index of the (wrapped)
@@ -558,5 +575,21 @@ RHEO_HD RHEO_LBM_INLINE void load_post_collision(const S* f, std::size_t n, unsi
 }
 
 
+// Cells of a split step's region (box_step.cuh): thread t takes cell lo + (t mod bx, (t / bx) mod
+// by, t / (bx by)) of the region's bx x by x bz cells; false when t is past the last.
+RHEO_HD RHEO_LBM_INLINE unsigned step_region_cells(const StepRegion& r) {
+  const int b[3] = {r.hi[0] - r.lo[0], r.hi[1] - r.lo[1], r.hi[2] - r.lo[2]};
+  if (b[0] <= 0 || b[1] <= 0 || b[2] <= 0) return 0u;
+  return unsigned(b[0]) * unsigned(b[1]) * unsigned(b[2]);
+}
+RHEO_HD RHEO_LBM_INLINE bool step_region_cell(const StepRegion& r, unsigned t, int& x, int& y, int& z) {
+  if (t >= step_region_cells(r)) return false;
+  const unsigned bx = unsigned(r.hi[0] - r.lo[0]), by = unsigned(r.hi[1] - r.lo[1]);
+  const unsigned row = t / bx;
+  x = r.lo[0] + int(t - row * bx);
+  y = r.lo[1] + int(row % by);
+  z = r.lo[2] + int(row / by);
+  return true;
+}
 
 }  // namespace rheo::lbm_cuda

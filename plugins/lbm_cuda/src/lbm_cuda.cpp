@@ -132,6 +132,7 @@ void LbmCuda::upload_inflow() {
 
 void LbmCuda::reset(std::uint64_t /*seed: the fluid has no randomness*/) {
   steps_ = 0;
+  outside_done_ = false;  // a half-done split step is dropped with the state
   RHEO_CUDA_CHECK(cudaMemsetAsync(force_.data(), 0, force_.bytes(), stream_));
   dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
     using VS = decltype(vs);
@@ -153,6 +154,7 @@ bool LbmCuda::set_equilibrium(const float* density, const float* velocity) {
     RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_));  // `ones` dies here
   }
   steps_ = 0;
+  outside_done_ = false;
   RHEO_CUDA_CHECK(cudaMemsetAsync(force_.data(), 0, force_.bytes(), stream_));
   dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
     using VS = decltype(vs);
@@ -171,13 +173,48 @@ void LbmCuda::step() {
   v.les = params_.les;
   v.force = force_used_;
   v.pull = steps_ % 2 == 0;
+  const bool second_half = outside_done_;
+  outside_done_ = false;
   dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
     using VS = decltype(vs);
     using S = std::remove_pointer_t<decltype(f)>;
-    launch_step<VS, S>(args(f), v, launch_shape(), stream_);
+    StepArgs<S> a = args(f);
+    if (second_half) {  // the cells inside the region (box_step.cuh); step_outside() did the rest
+      a.region = region_;
+      a.region_only = true;
+    }
+    launch_step<VS, S>(a, v, launch_shape(), stream_);
   });
   ++steps_;
   fields_current_ = fields_every_step_;
+}
+
+bool LbmCuda::step_outside(const CellBox& box) {
+  // Only with the force field (the region kernels are built for it: a split is for couplers), and
+  // one half-step at a time.
+  if (!force_used_ || outside_done_) return false;
+  StepRegion r;
+  const int n[3] = {grid_.nx, grid_.ny, grid_.nz};
+  for (int a = 0; a < 3; ++a) {
+    r.lo[a] = std::clamp(box.lo[a], 0, n[a]);
+    r.hi[a] = std::clamp(box.hi[a], 0, n[a]);
+  }
+  if (step_region_cells(r) == 0) r = StepRegion{};  // nothing inside: this launch takes every cell
+  StepVariant v;
+  v.collision = params_.collision;
+  v.les = params_.les;
+  v.force = true;
+  v.pull = steps_ % 2 == 0;
+  dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
+    using VS = decltype(vs);
+    using S = std::remove_pointer_t<decltype(f)>;
+    StepArgs<S> a = args(f);
+    a.region = r;  // skipped by the step kernel
+    launch_step<VS, S>(a, v, launch_shape(), stream_);
+  });
+  region_ = r;
+  outside_done_ = true;
+  return true;
 }
 
 void LbmCuda::ensure_fields() {

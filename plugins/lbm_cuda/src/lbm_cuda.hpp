@@ -31,6 +31,8 @@ class LbmCuda final : public FluidSolver {
   Flow flow() const override { return flow_; }
   void reset(std::uint64_t seed) override;
   void step() override;
+  // Split step (with the force field in use): the cells outside `box` now, step() the rest.
+  bool step_outside(const CellBox& box) override;
   std::int64_t steps_done() const override { return steps_; }
   FieldView velocity() override;
   FieldView density() override;
@@ -87,6 +89,8 @@ class LbmCuda final : public FluidSolver {
   bool mapping_set_ = false;  // set_step_mapping() was called: mapping_ instead of the default  // set_launch_shape() was called: shape_ instead of the default
 
   std::int64_t steps_ = 0;
+  bool outside_done_ = false;  // step_outside() ran the coming step's cells outside region_
+  StepRegion region_{};
   bool force_used_ = false;         // force() was handed out: steps read the force field from then on
   bool fields_every_step_ = false;  // a consumer asked for velocity()/density(): steps write all fields
   bool fields_current_ = false;     // the density/velocity buffers hold the current state

@@ -9,6 +9,9 @@
 
 namespace rheo::lbm_cuda {
 
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES>
+void launch_region_step(const StepArgs<S>& a, const StepVariant& v, cudaStream_t stream);
+
 // The boundary forms, out of line: their register needs (links, ranks, outflow values) do not
 // enter the allocation of the interior form, which almost every cell runs; at a low budget they
 // may spill, but only rim cells call them. __grid_constant__ lets them read the kernel's
@@ -37,7 +40,9 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
     divide_plane_index(p, nx, x, y);
     const bool warp_interior = __all_sync(0xffffffffu, valid && is_interior(a.box, x, y, z));
     const bool warp_yz_interior = __all_sync(0xffffffffu, valid && is_yz_interior(a.box, y, z));
-    if (!valid) return;
+    // Split step (box_step.cuh): the region's cells are skipped after the votes (the warp's other
+    // cells keep the form all 32 allow).
+    if (!valid || in_step_region(a.region, x, y, z)) return;
     if (warp_interior) update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + p, x, y, z);
     else if (warp_yz_interior) update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
     else update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + p, x, y, z);
@@ -48,11 +53,13 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
         divide_plane_index(p, nx, x, y);
         ++y;
         if (x < 1 || x + 2 > int(nx)) return;  // x = 0 or nx - 1: a rim thread's cell
+        if (in_step_region(a.region, x, y, z)) return;  // split step: box_step.cuh
         update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
         return;
       }
       if (p >= plane_threads(a.box, StepMapping::RowAligned)) return;
       if (rim_thread_cell(a.box, p - rows, x, y)) {
+        if (in_step_region(a.region, x, y, z)) return;
         update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
         return;
       }
@@ -60,6 +67,7 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
       if (p >= nxy) return;
       divide_plane_index(p, nx, x, y);
     }
+    if (in_step_region(a.region, x, y, z)) return;
     update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
   }
 }
@@ -111,6 +119,7 @@ void launch_step_variant(const StepArgs<S>& a, const LaunchShape& shape, cudaStr
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES>
 void launch_step_model(const StepArgs<S>& a, const StepVariant& v, const LaunchShape& shape,
                        cudaStream_t stream) {
+  if (a.region_only) return launch_region_step<VS, S, M, LES>(a, v, stream);  // box_step.cuh
   if (v.force) {
     if (v.pull) launch_step_variant<VS, S, M, LES, true, true>(a, shape, stream);
     else launch_step_variant<VS, S, M, LES, true, false>(a, shape, stream);
@@ -121,3 +130,5 @@ void launch_step_model(const StepArgs<S>& a, const StepVariant& v, const LaunchS
 }
 
 }  // namespace rheo::lbm_cuda
+
+#include "box_step.cuh"

@@ -2,7 +2,7 @@ include(GoogleTest)
 
 # No GPU needed: the kernels' per-cell code on the host against the pull step of lattice.hpp,
 # the schema, and the refusal without a GPU.
-add_executable(lbm_cuda_unit_tests test_aa_pattern.cpp test_fp16_storage.cpp test_plugin.cpp)
+add_executable(lbm_cuda_unit_tests test_aa_pattern.cpp test_fp16_storage.cpp test_plugin.cpp test_box_split.cpp)
 target_link_libraries(lbm_cuda_unit_tests PRIVATE rheo_lbm_cuda_core GTest::gtest_main)
 target_compile_options(lbm_cuda_unit_tests PRIVATE ${RHEO_WARNINGS})
 # test_aa_pattern.cpp instantiates every kernel form for both lattices, all collision models and
@@ -12,7 +12,7 @@ target_compile_options(lbm_cuda_unit_tests PRIVATE ${RHEO_WARNINGS})
 # translation unit bit for bit (IEEE arithmetic either way). test_fp16_storage.cpp runs long
 # cases and compiles in half a minute: it keeps -O3.
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  set_source_files_properties(test_aa_pattern.cpp PROPERTIES COMPILE_OPTIONS "-O0")
+  set_source_files_properties(test_aa_pattern.cpp test_box_split.cpp PROPERTIES COMPILE_OPTIONS "-O0")
 endif()
 gtest_discover_tests(lbm_cuda_unit_tests PROPERTIES LABELS unit)
 
