@@ -7,6 +7,7 @@
 #include <rheo_tasks/gait.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
@@ -177,7 +178,8 @@ inline SwimResult swim_case(const SwimCase& c) {
   std::vector<Eigen::Vector2d> tail_xy;
   double heading_sum = 0;
   const std::size_t nj = joints.size();
-  std::vector<double> jmin(nj, 1e9), jmax(nj, -1e9), tmin(nj, 1e9), tmax(nj, -1e9);
+  // Extremes of the achieved and commanded joint angles over the window (one array per joint).
+  std::vector<std::array<double, 4>> joint_range(nj, std::array<double, 4>{1e9, -1e9, 1e9, -1e9});
   SwimResult r;
   for (int i = 0; i < steps; ++i) {
     const double t = i * c.dt;
@@ -218,10 +220,11 @@ inline SwimResult swim_case(const SwimCase& c) {
         aa += acc * acc;
       }
       for (std::size_t j = 0; j < nj; ++j) {
-        jmin[j] = std::min(jmin[j], now.joint_positions[j]);
-        jmax[j] = std::max(jmax[j], now.joint_positions[j]);
-        tmin[j] = std::min(tmin[j], target.angle[j]);
-        tmax[j] = std::max(tmax[j], target.angle[j]);
+        auto& range = joint_range[j];
+        range[0] = std::min(range[0], now.joint_positions[j]);
+        range[1] = std::max(range[1], now.joint_positions[j]);
+        range[2] = std::min(range[2], target.angle[j]);
+        range[3] = std::max(range[3], target.angle[j]);
       }
     }
     if (c.verbose && (i % c.verbose_every == 0))
@@ -279,8 +282,8 @@ inline SwimResult swim_case(const SwimCase& c) {
   r.body_mass = body->mass();
   r.heave_mass = aa > 0 ? -fa / aa : 0.0;
   for (std::size_t j = 0; j < nj; ++j) {
-    r.joint_pp.push_back(jmax[j] - jmin[j]);
-    r.joint_target_pp.push_back(tmax[j] - tmin[j]);
+    r.joint_pp.push_back(joint_range[j][1] - joint_range[j][0]);
+    r.joint_target_pp.push_back(joint_range[j][3] - joint_range[j][2]);
   }
   return r;
 }
