@@ -7,6 +7,7 @@
 #include "rheo_ibm/delta.hpp"
 #include "rheo_ibm/ibm.hpp"
 #include "lane_stencil.hpp"
+#include "split_box.hpp"
 #include "tile_spread.hpp"
 
 #include <rheo/errors.hpp>
@@ -207,11 +208,15 @@ struct Scales {
   double origin[3], dx, vs, cell_mass, relaxation, to_newton;
 };
 
-// The last block to finish sums the blocks' partials (count values each) into out: one warp per
-// value, lane l over blocks l, l + 32, ..., then the lanes' fixed tree (deterministic). Values
-// mode_minmax_from and the next one take the minimum and the maximum instead of the sum. When
-// `flag` is set, the block then publishes `seq` there (mapped host memory: the host polls it
-// instead of waiting for the stream).
+// The last block to finish sums the blocks' partials (count values each) into out: one thread
+// per value (count <= kMaxLinks x 16 = 256 values, two passes of a block at most), its blocks in 8
+// interleaved accumulators (block b into accumulator b % 8, in block order), then a fixed tree
+// over the 8: deterministic, and 8 independent L2 loads in flight per thread instead of one
+// dependent round trip per block (session 4: one warp per value walked ~20 values x 3 loads in a
+// row, ~10 us of the attach and wrench kernels). Values mode_minmax_from and the next one take
+// the minimum and the maximum instead of the sum. When `flag` is set, the block then publishes
+// `seq` there (mapped host memory: the host polls it instead of waiting for the stream).
+__device__ inline double combine_partial(int mode, double a, double b) { return mode == 1 ? fmin(a, b) : mode == 2 ? fmax(a, b) : a + b; }
 __device__ inline void finish_blocks(const double* partial, int count, double* out, unsigned* ticket, int mode_minmax_from,
                                      volatile unsigned* flag = nullptr, unsigned seq = 0) {
   __shared__ bool last;
@@ -220,19 +225,31 @@ __device__ inline void finish_blocks(const double* partial, int count, double* o
   __syncthreads();
   if (!last) return;
   __threadfence();
-  const int lane = threadIdx.x & 31, warp = threadIdx.x >> 5, warps = int(blockDim.x) >> 5;
-  for (int j = warp; j < count; j += warps) {
+  constexpr unsigned kAcc = 8;
+  const unsigned blocks = gridDim.x;
+  for (int j = int(threadIdx.x); j < count; j += int(blockDim.x)) {
     const int mode = mode_minmax_from >= 0 && j == mode_minmax_from ? 1 : mode_minmax_from >= 0 && j == mode_minmax_from + 1 ? 2 : 0;
-    double s = mode == 1 ? 1e300 : mode == 2 ? -1e300 : 0.0;
-    for (unsigned b = unsigned(lane); b < gridDim.x; b += 32) {
-      const double p = __ldcg(&partial[std::size_t(b) * std::size_t(count) + std::size_t(j)]);  // L2: other blocks wrote these
-      s = mode == 1 ? fmin(s, p) : mode == 2 ? fmax(s, p) : s + p;
+    const double init = mode == 1 ? 1e300 : mode == 2 ? -1e300 : 0.0;
+    double acc[kAcc];
+#pragma unroll
+    for (unsigned k = 0; k < kAcc; ++k) acc[k] = init;
+    const double* column = partial + j;
+    unsigned b = 0;
+    for (; b + kAcc <= blocks; b += kAcc) {
+      double p[kAcc];
+#pragma unroll
+      for (unsigned k = 0; k < kAcc; ++k) p[k] = __ldcg(&column[std::size_t(b + k) * std::size_t(count)]);  // L2: other blocks wrote these
+#pragma unroll
+      for (unsigned k = 0; k < kAcc; ++k) acc[k] = combine_partial(mode, acc[k], p[k]);
     }
-    for (int o = 16; o > 0; o >>= 1) {
-      const double t = __shfl_down_sync(0xffffffffu, s, o);
-      s = mode == 1 ? fmin(s, t) : mode == 2 ? fmax(s, t) : s + t;
-    }
-    if (lane == 0) out[j] = s;
+#pragma unroll
+    for (unsigned k = 0; k < kAcc; ++k)  // the last blocks (constant indices: acc stays in registers)
+      if (b + k < blocks) acc[k] = combine_partial(mode, acc[k], __ldcg(&column[std::size_t(b + k) * std::size_t(count)]));
+#pragma unroll
+    for (unsigned w = kAcc / 2; w > 0; w >>= 1)
+#pragma unroll
+      for (unsigned k = 0; k < w; ++k) acc[k] = combine_partial(mode, acc[k], acc[k + w]);
+    out[j] = acc[0];
   }
   if (flag) __threadfence_system();  // out[] reaches the host before the flag
   __syncthreads();
@@ -703,11 +720,23 @@ struct Ibm::Device {
   // step, into diagnostics() as profile.* (microseconds; adds a wait at the end of each exchange).
   // RHEO_IBM_WAIT=sync: wait for the attached-fluid sums with cudaStreamSynchronize instead of
   // polling the flag the reduction's last block writes to mapped memory.
-  bool tile = true, sort = true, profile = false, poll = true;
+  // RHEO_IBM_SPLIT=0: no split step (below); the coupling runs on the fluid's stream between steps.
+  bool tile = true, sort = true, profile = false, poll = true, split_on = true;
+  // Split step (session 5; rheo::FluidSolver::step_outside): the fluid's cells outside the box of
+  // the fish's stencils (this step's and last step's positions) step on the fluid's stream while
+  // this step's coupling runs on `coupling` (a high-priority stream); the box's cells step after
+  // the forcing (fluid.step()). Those cells neither read a force nor are read by the coupling.
+  cudaStream_t coupling = nullptr;
+  cudaEvent_t fluid_ready = nullptr, coupling_done = nullptr;
+  split::LinkBounds bounds;  // per global link: its markers' offsets (split_box.hpp)
+  bool have_prev_box = false;
+  CellBox prev_box{};       // last step's stencil box: where the force field holds its spreading
+  CellBox box{};            // this step's split box (diagnostics)
   unsigned* flag = nullptr;         // mapped host memory: the attach kernel's step counter
   unsigned* flag_device = nullptr;
   unsigned seq = 0;
-  enum Ev { kBegin, kPredicted, kOverlapped, kAttached, kSolved, kForced, kSlipBegin, kSlipped, kReduced, kEvents };
+  enum Ev { kBegin, kPredicted, kOverlapped, kAttached, kSolved, kForced, kSlipBegin, kSlipped, kReduced, kOutsideBegin, kOutsideEnd,
+            kEvents };
   cudaEvent_t ev[kEvents] = {};
   Device() {
     const char* spread = std::getenv("RHEO_IBM_SPREAD");
@@ -718,6 +747,8 @@ struct Ibm::Device {
     profile = prof && std::string(prof) == "1";
     const char* wait = std::getenv("RHEO_IBM_WAIT");
     poll = !(wait && std::string(wait) == "sync");
+    const char* split_env = std::getenv("RHEO_IBM_SPLIT");
+    split_on = !(split_env && std::string(split_env) == "0");
     if (profile)
       for (cudaEvent_t& e : ev) check(cudaEventCreate(&e), "cudaEventCreate");
   }
@@ -735,6 +766,9 @@ struct Ibm::Device {
     if (pinned) cudaFreeHost(pinned);
     if (mapped) cudaFreeHost(mapped);
     if (flag) cudaFreeHost(flag);
+    if (fluid_ready) cudaEventDestroy(fluid_ready);
+    if (coupling_done) cudaEventDestroy(coupling_done);
+    if (coupling) cudaStreamDestroy(coupling);
     for (cudaEvent_t e : ev)
       if (e) cudaEventDestroy(e);
   }
@@ -814,6 +848,8 @@ bool Ibm::exchange_device_rig() {
     const std::size_t n = dV.size();
     dev.rig_n = n;
     dev.rig_links = links;
+    dev.bounds = split::link_bounds(n, links, link.data(), weight.data(), offset.data());  // the split step's box
+    dev.have_prev_box = false;
     dev.rig_offset.ensure(6 * n);
     dev.rig_weight.ensure(2 * n);
     dev.rig_link.ensure(2 * n);
@@ -885,25 +921,58 @@ bool Ibm::exchange_device_rig() {
                                               bodies_[b]->num_links() * skinning::kFrameDoubles));
   const FieldView u = fluid_->velocity();
   FieldView f = fluid_->force();
-  const auto t_launch = std::chrono::steady_clock::now();
-  dev.record(Device::kBegin, stream);
-  rig_predict_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, dev.start, rig, m, sc, u.data, f.data, scratch,
-                                                                two_step_mode(n), dev.tile);
-  dev.record(Device::kPredicted, stream);
   // The force field holds only what this path spread last step (same field, nothing since): the
   // overlap kernel clears those cells (~1000 x fewer writes than the whole field); else all of it.
   const bool selective_clear = dev.force_clean && dev.force_field == f.data;
+
+  // Split step: in the steady state (the force field holds only last step's spreading, inside
+  // last step's box) the fluid steps every cell outside this step's and last step's stencil boxes
+  // now, on its stream; the coupling below runs on the high-priority stream after the fluid's last
+  // step and touches only cells inside the box (reads u and f at this step's stencils, clears
+  // last step's, spreads into this step's); fluid.step() then does the box's cells after the
+  // forcing. Bitwise the same step as without the split (lbm_cuda tests/test_box_split.cpp).
+  const CellBox box_now = dev.bounds.convex ? split::stencil_box(dev.start.f, dev.bounds, grid) : CellBox{};
+  bool split_now = false;
+  cudaStream_t ks = stream;  // where the coupling's kernels go
+  if (dev.split_on && dev.bounds.convex && dev.have_prev_box && selective_clear) {
+    if (!dev.coupling) {
+      int least = 0, greatest = 0;
+      check(cudaDeviceGetStreamPriorityRange(&least, &greatest), "cudaDeviceGetStreamPriorityRange");
+      check(cudaStreamCreateWithPriority(&dev.coupling, cudaStreamNonBlocking, greatest), "cudaStreamCreateWithPriority");
+      check(cudaEventCreateWithFlags(&dev.fluid_ready, cudaEventDisableTiming), "cudaEventCreate");
+      check(cudaEventCreateWithFlags(&dev.coupling_done, cudaEventDisableTiming), "cudaEventCreate");
+    }
+    const CellBox box = split::union_box(box_now, dev.prev_box);
+    check(cudaEventRecord(dev.fluid_ready, stream), "cudaEventRecord");  // the last fluid step, all cells
+    check(cudaStreamWaitEvent(dev.coupling, dev.fluid_ready, 0), "cudaStreamWaitEvent");
+    dev.record(Device::kOutsideBegin, stream);
+    split_now = fluid_->step_outside(box);
+    dev.record(Device::kOutsideEnd, stream);
+    if (split_now) {
+      ks = dev.coupling;
+      dev.box = box;
+    }
+  }
+  dev.prev_box = box_now;  // this step spreads at these positions
+  dev.have_prev_box = dev.bounds.convex;
+  diagnostics_["split_box_cells"] = split_now ? split::cells_of(dev.box) : 0.0;
+
+  const auto t_launch = std::chrono::steady_clock::now();
+  dev.record(Device::kBegin, ks);
+  rig_predict_kernel<<<lane_blocks, kLaneThreads, 0, ks>>>(kind, g, dev.start, rig, m, sc, u.data, f.data, scratch,
+                                                            two_step_mode(n), dev.tile);
+  dev.record(Device::kPredicted, ks);
   dev.force_clean = false;  // until this step's spreading is complete
-  if (!selective_clear) {
+  if (!selective_clear) {   // never with the split (ks is the fluid's stream here)
     fluid_->clear_force();
     f = fluid_->force();
   }
-  rig_overlap_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, m, n, scratch, selective_clear ? f.data : nullptr, dev.tile);
-  dev.record(Device::kOverlapped, stream);
+  rig_overlap_kernel<<<lane_blocks, kLaneThreads, 0, ks>>>(kind, g, m, n, scratch, selective_clear ? f.data : nullptr, dev.tile);
+  dev.record(Device::kOverlapped, ks);
   const unsigned seq = ++dev.seq;
-  rig_attach_kernel<<<attach_blocks, kRigThreads, 0, stream>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p,
-                                                        dev.poll ? dev.flag_device : nullptr, seq);
-  dev.record(Device::kAttached, stream);
+  rig_attach_kernel<<<attach_blocks, kRigThreads, 0, ks>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p,
+                                                    dev.poll ? dev.flag_device : nullptr, seq);
+  dev.record(Device::kAttached, ks);
   check(cudaGetLastError(), "launch");
   const auto t_wait = std::chrono::steady_clock::now();
   if (dev.poll) {
@@ -912,14 +981,14 @@ bool Ibm::exchange_device_rig() {
     const volatile unsigned* flag = dev.flag;
     for (unsigned spin = 1; *flag != seq; ++spin) {
       if (spin % 4096 != 0) continue;
-      const cudaError_t e = cudaStreamQuery(stream);
+      const cudaError_t e = cudaStreamQuery(ks);
       if (e == cudaErrorNotReady) continue;
       check(e, "attached-fluid sums");
       if (*flag != seq) throw Error("ibm (CUDA): the attached-fluid reduction finished without its flag");
     }
     std::atomic_thread_fence(std::memory_order_acquire);
   } else {
-    check(cudaStreamSynchronize(stream), "synchronize (attached fluid)");
+    check(cudaStreamSynchronize(ks), "synchronize (attached fluid)");
   }
 
   // The bodies' coupled step from the per-link sums (host, a few links), end frames as the targets.
@@ -935,15 +1004,27 @@ bool Ibm::exchange_device_rig() {
   const auto t_solved = std::chrono::steady_clock::now();
   diagnostics_["coupled_solve_ms"] = 1e3 * std::chrono::duration<double>(t_solved - t_solve).count();
 
-  dev.record(Device::kSolved, stream);
-  rig_force_kernel<<<lane_blocks, kLaneThreads, 0, stream>>>(kind, g, dev.end, rig, m, sc, f.data, scratch, dev.tile);
-  dev.record(Device::kForced, stream);
+  dev.record(Device::kSolved, ks);
+  rig_force_kernel<<<lane_blocks, kLaneThreads, 0, ks>>>(kind, g, dev.end, rig, m, sc, f.data, scratch, dev.tile);
+  dev.record(Device::kForced, ks);
   check(cudaGetLastError(), "launch");
+  if (split_now) {  // the box's cells (fluid.step()) after the forcing
+    check(cudaEventRecord(dev.coupling_done, ks), "cudaEventRecord");
+    check(cudaStreamWaitEvent(stream, dev.coupling_done, 0), "cudaStreamWaitEvent");
+  }
   if (dev.profile) {
     // GPU time per kernel (events), the GPU's idle time between the attached-fluid sums and the
     // forcing (host wake-up + body solve + launch), host time per phase. Waits for the forcing.
     const auto t_forced = std::chrono::steady_clock::now();
     check(cudaEventSynchronize(dev.ev[Device::kForced]), "cudaEventSynchronize");
+    if (split_now) {
+      // The outside half on the fluid's stream against the coupling on its own: the forcing's end
+      // after the outside half's end (> 0: the coupling is on the critical path by that much).
+      check(cudaEventSynchronize(dev.ev[Device::kOutsideEnd]), "cudaEventSynchronize");
+      diagnostics_["profile.gpu_outside_us"] = dev.elapsed_us(Device::kOutsideBegin, Device::kOutsideEnd);
+      diagnostics_["profile.gpu_forced_after_outside_us"] = dev.elapsed_us(Device::kOutsideEnd, Device::kForced);
+      diagnostics_["profile.gpu_outside_start_to_forced_us"] = dev.elapsed_us(Device::kOutsideBegin, Device::kForced);
+    }
     const auto us = [](auto a, auto b) { return 1e6 * std::chrono::duration<double>(b - a).count(); };
     diagnostics_["profile.gpu_predict_us"] = dev.elapsed_us(Device::kBegin, Device::kPredicted);
     diagnostics_["profile.gpu_overlap_us"] = dev.elapsed_us(Device::kPredicted, Device::kOverlapped);
@@ -956,7 +1037,7 @@ bool Ibm::exchange_device_rig() {
     diagnostics_["profile.host_solve_us"] = us(t_solve, t_solved);
     diagnostics_["profile.host_launch_force_us"] = us(t_solved, t_forced);
   }
-  dev.sums = Device::PendingSums{kind, g, rig, m, sc, f.data, wrench_partial, lane_blocks, attach_blocks, stream};
+  dev.sums = Device::PendingSums{kind, g, rig, m, sc, f.data, wrench_partial, lane_blocks, attach_blocks, ks};
   dev.force_clean = true;
   dev.force_field = f.data;
   dev.pending_step = fluid_->steps_done();

@@ -7,6 +7,7 @@
 #include <rheo/skinning.hpp>
 
 #include "../src/lane_stencil.hpp"
+#include "../src/split_box.hpp"
 #include "../src/tile_spread.hpp"
 
 #include "../../fish_body/tests/test_config.hpp"
@@ -108,6 +109,70 @@ TEST(DeviceCouplingHost, SharedSkinningMatchesTheBodysMarkers) {
     for (std::size_t i = 0; i < m.count; ++i) speed = std::max(speed, std::hypot(m.vx[i], m.vy[i]));
     EXPECT_GT(speed, 0.05);
   }
+}
+
+// The split step's box (split_box.hpp; ibm_cuda.cu runs the fluid's cells outside it while the
+// coupling works): bounded from the link frames alone, it must hold every cell of every marker's
+// stencil (the cells the coupling reads, clears and spreads into), for all three kernels, a bent
+// fish in any pose, on a grid that holds the fish and on one the fish sticks out of (the box is
+// clipped there; only cells inside the grid count). Its size is printed against the tight box.
+TEST(DeviceCouplingHost, SplitBoxCoversEveryStencil) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  long checked = 0;
+  for (const char* root : {"planar", "free"}) {
+    FishBody fish = make_fish(root);
+    const Body::SkinningRig rig = fish.skinning_rig();
+    const ibm::split::LinkBounds bounds = ibm::split::link_bounds(rig.count, int(fish.num_links()), rig.link, rig.weight, rig.offset);
+    ASSERT_TRUE(bounds.convex) << "the fish's skin weights are a convex blend";
+    for (int trial = 0; trial < 20; ++trial) {
+      randomize(fish, rng);
+      VecX q = fish.q();
+      const std::size_t root_q = std::size_t(q.size()) - (fish.num_links() - 1);
+      for (std::size_t k = root_q; k < std::size_t(q.size()); ++k) q[Eigen::Index(k)] = 0.6 * u(rng);  // strongly bent
+      fish.set_generalized_state(q, fish.v());
+      fish.update_markers();
+      const MarkerView m = fish.markers();
+      std::vector<double> frames(fish.num_links() * skinning::kFrameDoubles);
+      fish.link_frames(frames);
+      for (const double shift : {-1.0, -0.05}) {  // the fish inside the grid; sticking out of its low x face
+        Grid grid;
+        grid.nx = 100;
+        grid.ny = 80;
+        grid.nz = 40;
+        grid.dx = 0.02;
+        grid.origin[0] = 0.3 + shift;
+        grid.origin[1] = -0.9;
+        grid.origin[2] = -0.35;
+        const CellBox box = ibm::split::stencil_box(frames.data(), bounds, grid);
+        int tight_lo[3] = {1 << 30, 1 << 30, 1 << 30}, tight_hi[3] = {-1, -1, -1};
+        for (int kind : {ibm::delta::kRoma3, ibm::delta::kPeskin4, ibm::delta::kHat2})
+          for (std::size_t i = 0; i < m.count; ++i) {
+            const double X = (m.x[i] - grid.origin[0]) / grid.dx, Y = (m.y[i] - grid.origin[1]) / grid.dx,
+                         Z = (m.z[i] - grid.origin[2]) / grid.dx;
+            ibm::delta::for_each_stencil_cell(kind, grid.nx, grid.ny, grid.nz, X, Y, Z, [&](unsigned long long idx, double) {
+              const int c[3] = {int(idx % unsigned(grid.nx)), int((idx / unsigned(grid.nx)) % unsigned(grid.ny)),
+                                int(idx / (unsigned(grid.nx) * unsigned(grid.ny)))};
+              for (int d = 0; d < 3; ++d) {
+                ASSERT_GE(c[d], box.lo[d]) << root << " trial " << trial << " axis " << d;
+                ASSERT_LT(c[d], box.hi[d]) << root << " trial " << trial << " axis " << d;
+                tight_lo[d] = std::min(tight_lo[d], c[d]);
+                tight_hi[d] = std::max(tight_hi[d], c[d] + 1);
+              }
+              ++checked;
+            });
+          }
+        if (trial == 0) {
+          const CellBox tight{{tight_lo[0], tight_lo[1], tight_lo[2]}, {tight_hi[0], tight_hi[1], tight_hi[2]}};
+          std::printf("%s root, grid origin x %.2f: split box %.0f cells, tight stencil box %.0f cells\n", root, grid.origin[0],
+                      ibm::split::cells_of(box), ibm::split::cells_of(tight));
+          // Not the whole grid: the split must leave most of it to the outside step.
+          EXPECT_LT(ibm::split::cells_of(box), 0.1 * double(grid.cells()));
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 100000);
 }
 
 // The reduced coupled step against the per-marker one: the same fluid masses mu_i and velocities
