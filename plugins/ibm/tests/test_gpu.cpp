@@ -10,6 +10,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <random>
 #include <map>
 #include <string>
 #include <omp.h>
@@ -207,6 +209,74 @@ TEST(Gpu, DeviceMarkersMatchHostPathWithHat2) {
   }
 }
 
+// The split step on the device (rheo::FluidSolver::step_outside, lbm_cuda box_step.cuh): the
+// cells outside a box, then a new force inside the box (what the coupler spreads meanwhile), then
+// the box's cells, against plain steps with the same force: velocity and density fields (every
+// cell's, from its stored populations, every step) bitwise equal, step after step, for boxes
+// inside, at the faces, past the grid (clipped) and empty. Exact: every cell runs the same code on
+// the same values either way (the host emulation, lbm_cuda's AaPattern.BoxSplit*, checks the
+// partition; this checks the kernels). Both lattices' default storage: FP32 and FP16.
+TEST(Gpu, SplitStepIsBitwiseThePlainStep) {
+  SKIP_WITHOUT_GPU();
+  for (const char* precision : {"fp32", "fp16"}) {
+    SCOPED_TRACE(precision);
+    const std::vector<std::pair<std::string, Value>> cfg = {{"cells", std::vector<std::int64_t>{64, 40, 24}}, {"dx", 0.02}, {"dt", 0.004},
+                                                            {"viscosity", 1e-4}, {"max_speed", 0.6}, {"precision", std::string(precision)}};
+    auto plain = make_fluid(cfg, 1, Backend::Cuda), split = make_fluid(cfg, 1, Backend::Cuda);
+    const Grid& grid = plain->grid();
+    const std::size_t n = grid.cells();
+    std::mt19937 rng(9u);
+    std::uniform_real_distribution<float> d(-1e-4f, 1e-4f);
+    std::vector<float> force(3 * n);
+    for (float& v : force) v = d(rng);
+    const auto upload = [&](FluidSolver& fl) {
+      const FieldView fv = fl.force();
+      ASSERT_EQ(cudaMemcpy(fv.data, force.data(), force.size() * sizeof(float), cudaMemcpyHostToDevice), cudaSuccess);
+    };
+    const auto download = [](FluidSolver& fl, std::vector<float>& u, std::vector<float>& rho) {
+      const FieldView uv = fl.velocity(), rv = fl.density();
+      u.resize(3 * uv.component_stride);
+      rho.resize(rv.component_stride);
+      ASSERT_EQ(cudaMemcpy(u.data(), uv.data, u.size() * sizeof(float), cudaMemcpyDeviceToHost), cudaSuccess);
+      ASSERT_EQ(cudaMemcpy(rho.data(), rv.data, rho.size() * sizeof(float), cudaMemcpyDeviceToHost), cudaSuccess);
+    };
+    for (FluidSolver* fl : {plain.get(), split.get()}) {
+      fl->set_flow(Flow{0.4, 0.2});
+      fl->reset(1);
+      upload(*fl);
+      (void)fl->velocity();  // fields every step, as with a coupler
+    }
+    const CellBox boxes[] = {{{20, 12, 6}, {34, 22, 15}}, {{0, 0, 0}, {10, 8, 5}}, {{50, 30, 18}, {64, 40, 24}},
+                             {{-5, -5, -5}, {100, 100, 100}}, {{10, 10, 10}, {10, 20, 20}}};
+    std::vector<float> u_plain, rho_plain, u_split, rho_split;
+    long differing = 0, box_cells = 0;
+    for (int t = 0; t < 20; ++t) {
+      const CellBox& box = boxes[t / 4];
+      ASSERT_TRUE(split->step_outside(box)) << "lbm_cuda should split a step with the force field in use";
+      split->synchronize();
+      for (int z = std::max(box.lo[2], 0); z < std::min(box.hi[2], grid.nz); ++z)
+        for (int y = std::max(box.lo[1], 0); y < std::min(box.hi[1], grid.ny); ++y)
+          for (int x = std::max(box.lo[0], 0); x < std::min(box.hi[0], grid.nx); ++x) {
+            for (int c = 0; c < 3; ++c) force[std::size_t(c) * n + grid.index(x, y, z)] = 2.0f * d(rng);
+            ++box_cells;
+          }
+      upload(*split);
+      upload(*plain);
+      split->step();
+      plain->step();
+      ASSERT_EQ(split->steps_done(), plain->steps_done());
+      download(*plain, u_plain, rho_plain);
+      download(*split, u_split, rho_split);
+      for (std::size_t c = 0; c < u_plain.size(); ++c) differing += std::memcmp(&u_plain[c], &u_split[c], sizeof(float)) != 0;
+      for (std::size_t c = 0; c < rho_plain.size(); ++c) differing += std::memcmp(&rho_plain[c], &rho_split[c], sizeof(float)) != 0;
+    }
+    std::printf("split step (%s) vs plain step, 20 steps, 5 boxes (%ld box cells in all): %ld field values differ in bits\n", precision,
+                box_cells, differing);
+    EXPECT_EQ(differing, 0);
+    EXPECT_GT(box_cells, 0);
+  }
+}
+
 // Cost per simulation step at the paper's resolution: fluid step alone, then markers + exchange +
 // body step, for the markers-on-device path (default: block-tile spreading, Morton order, the host
 // polls a mapped flag for the attached-fluid sums), its session-3 form (one atomic per stencil
@@ -221,6 +291,7 @@ struct CostVariant {
   const char* spread;  // RHEO_IBM_SPREAD (null: default)
   const char* sort;    // RHEO_IBM_SORT
   const char* wait;    // RHEO_IBM_WAIT
+  const char* split;   // RHEO_IBM_SPLIT
 };
 
 struct CostScene {
@@ -249,20 +320,22 @@ std::unique_ptr<CostScene> cost_scene(bool device_markers) {
 
 TEST(Gpu, CouplingCostAtPapersResolution) {
   SKIP_WITHOUT_GPU();
-  const CostVariant variants[] = {{"per-marker path", false, nullptr, nullptr, nullptr},
-                                  {"markers on the device, atomics, body order, stream sync (session 3's spreading and wait)", true, "atomic", "0", "sync"},
-                                  {"markers on the device, atomics, Morton order, stream sync", true, "atomic", "1", "sync"},
-                                  {"markers on the device, block tiles, Morton order, stream sync", true, nullptr, nullptr, "sync"},
-                                  {"markers on the device, block tiles, Morton order, polled flag (default)", true, nullptr, nullptr, nullptr}};
+  // Session 3's and 4's other variants (per-marker path, atomics) are in PERFORMANCE.md; this
+  // compares session 4's default with the split step (session 5's default).
+  const CostVariant variants[] = {
+      {"markers on the device, block tiles, Morton order, polled flag, no split (session 4's default)", true, nullptr, nullptr, nullptr, "0"},
+      {"markers on the device, tiles, Morton, polled flag, split step (default)", true, nullptr, nullptr, nullptr, nullptr}};
   using clock = std::chrono::steady_clock;
   for (const CostVariant& var : variants) {
-    const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort), wait("RHEO_IBM_WAIT", var.wait);
+    const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort), wait("RHEO_IBM_WAIT", var.wait),
+        split("RHEO_IBM_SPLIT", var.split);
+    const bool splits = var.split == nullptr;
     {
       auto c = cost_scene(var.device_markers);
       Scene& s = c->s;
       fish::FishBody* body = c->body;
       const int n = var.device_markers ? 500 : 200;
-      double fluid_s = 0, markers_s = 0, exchange_s = 0, body_s = 0, solve_ms = 0;
+      double fluid_s = 0, markers_s = 0, exchange_s = 0, body_s = 0, solve_ms = 0, box_cells = 0;
       for (int i = 0; i < n; ++i) {
         auto t0 = clock::now();
         body->update_markers();
@@ -282,6 +355,15 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
         fluid_s += std::chrono::duration<double>(t3 - t2).count();
         body_s += std::chrono::duration<double>(t4 - t3).count();
         if (d.count("coupled_solve_ms")) solve_ms += d.at("coupled_solve_ms");
+        if (d.count("split_box_cells")) box_cells += d.at("split_box_cells");
+      }
+      // With the split, the exchange holds the fluid's outside half (it waits for the whole
+      // stream) and the fluid step only the box's cells: the unsynchronised line below is the cost.
+      if (splits) {
+        std::printf("split step: box of %.0f cells on average (%.2f%% of the grid)%s\n", box_cells / n,
+                    100 * box_cells / n / double(s.fluid->grid().cells()),
+                    "; synchronised parts: the exchange includes the outside half of the fluid step");
+        EXPECT_GT(box_cells, 0.0) << "the split step did not run";
       }
       const double ratio = (markers_s + exchange_s + body_s) / fluid_s;
       std::printf("per step at 200x200x50, 10000 markers, %s: fluid %.4f ms, markers %.4f ms, exchange %.4f ms (of it the body's coupled "
