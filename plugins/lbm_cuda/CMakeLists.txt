@@ -63,8 +63,8 @@ target_compile_options(rheo_lbm_cuda_core PRIVATE
   $<$<AND:$<COMPILE_LANGUAGE:CUDA>,$<BOOL:${RHEO_CUDA_VERBOSE}>>:-Xptxas=-v>)
 
 # The benchmark's register sweep (kernels.hpp kSweepRegisters: 64..128) builds every budget and
-# both thread mappings for the default model (BGK + Smagorinsky: 4 lattices/storages x 4 variants
-# x 5 budgets x 2 mappings = 160 step kernels, ~20 s of ptxas per translation unit; the other
+# all three thread mappings for the default model (BGK + Smagorinsky: 4 lattices/storages x 4
+# variants x 5 budgets x 3 mappings = 240 step kernels, ~30 s of ptxas per translation unit; the other
 # models keep their default budget and mapping). By default only kernels.hpp's
 # default_launch_shape() budgets and kDefaultStepMapping are built. gpu_session.sh turns it on.
 option(RHEO_CUDA_REGISTER_SWEEP "lbm_cuda: build the step kernels for every register budget (benchmark sweep)" OFF)

@@ -4,7 +4,8 @@
 # to stdout; the logs to $OUT/logs.tar.gz (rewritten after every phase, so a run cut short by its
 # time limit still returns what it did). Env: SKIP_HOST, SKIP_IBM, SKIP_GPU_TESTS, BENCH_STEPS,
 # BENCH_BLOCKS, BENCH_REGS (register budgets of the step kernel, kernels.hpp kSweepRegisters; 0 =
-# the plugin's default shape), BENCH_MAPPINGS (thread mappings, 0 row-aligned, 1 warp vote),
+# the plugin's default shape), BENCH_MAPPINGS (thread mappings, 0 row-aligned, 1 warp vote, 2 warp
+# vote with the rim forms inline),
 # SWEEP_CASES (bench cases the sweep runs), GPU_TEST_FILTER,
 # IBM_TEST_FILTER, BUILD_DIR, REGISTER_SWEEP (OFF: build only the default register budgets).
 # The bench runs twice: every case at the plugin's default launch shape, then the sweep (block x
@@ -51,11 +52,11 @@ timeout 200 "$bench" --steps "$steps" --regs 0 > "$logs/bench_default.jsonl" 2> 
 echo "bench (default shapes) rc=$?"; cat "$logs/bench_default.txt"
 save
 # 2. The sweep: block x register budget over the cases that pick the defaults.
-sweep_cases="${SWEEP_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q27_fp32_les_256 d3q19_fp32_les_force_fields_paper d3q19_fp16_les_force_fields_paper}"
+sweep_cases="${SWEEP_CASES:-d3q19_fp32_les_256 d3q19_fp32_les_force_256 d3q19_fp16_les_256 d3q19_fp32_les_paper d3q19_fp16_les_paper d3q19_fp32_les_force_fields_paper d3q19_fp16_les_force_fields_paper}"
 case_args=(); for c in $sweep_cases; do case_args+=(--case "$c"); done
 if [[ "${BENCH_REGS:-x}" != "0" ]]; then
   timeout 300 "$bench" --steps "$steps" --blocks "${BENCH_BLOCKS:-128,256,512}" \
-    --regs "${BENCH_REGS:-64,72,80,96,128}" --mapping "${BENCH_MAPPINGS:-0,1}" "${case_args[@]}" \
+    --regs "${BENCH_REGS:-64,72,80,96,128}" --mapping "${BENCH_MAPPINGS:-0,1,2}" "${case_args[@]}" \
     > "$logs/bench.jsonl" 2> "$logs/bench.txt"
   echo "bench (sweep) rc=$?"; grep -v "^  " "$logs/bench.txt"
   echo "best launch shape per case and mapping (sweep): case map block regs MLUPS fraction | default shape: block regs map MLUPS"

@@ -2,12 +2,13 @@
 // `rheo bench fluid`: warm-up, time N steps to a synchronize, bench_info()), plus launch-shape
 // variants for tuning. One JSON object per case on stdout, a table on stderr.
 //
-//   lbm_cuda_bench [--steps N] [--blocks 128,256,512] [--regs 0,48,64,...] [--mapping 0,1] [--case NAME]...
+//   lbm_cuda_bench [--steps N] [--blocks 128,256,512] [--regs 0,64,72,...] [--mapping 0,1,2] [--case NAME]...
 // Every (block, register budget) pair is run that the build has (kernels.hpp: budget_built(),
 // block * registers <= 65536); register budget 0 (the default, with any block list) is the
 // plugin's own default launch shape (default_launch_shape()), run once per case. --mapping: the
-// step's thread mapping (aa_step.hpp StepMapping: 0 row-aligned, 1 warp vote), each run for every
-// shape; without it the plugin's default (default_step_mapping()).
+// step's thread mapping (aa_step.hpp StepMapping: 0 row-aligned, 1 warp vote, 2 warp vote with the
+// rim forms inline), each run for every shape; without it the plugin's default
+// (default_step_mapping()).
 #include "device_info.hpp"
 #include "lbm_cuda.hpp"
 
@@ -136,7 +137,7 @@ int main(int argc, char** argv) {
         p = q == std::string::npos ? s.size() : q + 1;
       }
     } else {
-      std::fprintf(stderr, "usage: lbm_cuda_bench [--steps N] [--blocks B1,B2] [--regs R1,R2] [--mapping 0,1] [--case NAME]...\n");
+      std::fprintf(stderr, "usage: lbm_cuda_bench [--steps N] [--blocks B1,B2] [--regs R1,R2] [--mapping 0,1,2] [--case NAME]...\n");
       return a == "--help" ? 0 : 1;
     }
   }
@@ -160,7 +161,8 @@ int main(int argc, char** argv) {
           rheo::lbm_cuda::LaunchShape used;
           unsigned used_mapping = 0;
           try {
-            if (mapping > 1 && mapping != kPluginMapping) throw rheo::Error("mapping must be 0 (row-aligned) or 1 (warp vote)");
+            if (mapping >= rheo::lbm_cuda::kStepMappings && mapping != kPluginMapping)
+              throw rheo::Error("mapping must be 0 (row-aligned), 1 (warp vote) or 2 (warp vote, rim forms inline)");
             mlups = run_case(c, steps, block, r, copy, bytes, mapping, used, used_mapping, first ? &log : nullptr);
           } catch (const rheo::Error& e) {  // a budget this build does not have
             std::fprintf(stderr, "%-36s %5u %4u skipped: %s\n", c.name.c_str(), block, r, e.what());
@@ -175,7 +177,8 @@ int main(int argc, char** argv) {
                       "\"roofline_fraction\":%.4f,\"mapping\":\"%s\",\"default_shape\":%s}\n",
                       c.name.c_str(), dev.name.c_str(), static_cast<long long>(c.cells[0]),
                       static_cast<long long>(c.cells[1]), static_cast<long long>(c.cells[2]), steps, used.block,
-                      used.max_registers, mlups, bytes, copy, fraction, used_mapping == 0 ? "row_aligned" : "warp_vote",
+                      used.max_registers, mlups, bytes, copy, fraction,
+                      rheo::lbm_cuda::mapping_name(rheo::lbm_cuda::StepMapping(used_mapping)),
                       r == 0 ? "true" : "false");
           std::fflush(stdout);
         }

@@ -71,14 +71,22 @@ struct Storage<__half> {
 // How the step kernel's threads of a plane map to cells and forms (both take every cell once and
 // give it a form bit-identical to the others; step_impl.cuh):
 //   RowAligned: thread p < nx (ny-2) of an interior plane takes cell p of rows 1..ny-2 in the
-//     interior form (the threads at x = 0 and nx - 1 return), the rest of the plane's threads
-//     take the rim (rows y = 0, ny - 1, then the x-edge cells) in the out-of-line general forms.
+//     interior form (the threads at x = 0 and nx - 1 compute it too but store nothing: their
+//     cells are rim threads'), the rest of the plane's threads take the rim (rows y = 0, ny - 1,
+//     then the x-edge cells) in the out-of-line general forms.
 //   WarpVote: thread p takes plane cell p; a warp whose 32 cells are all interior runs the
 //     interior form, else the y-z-interior or the general form for the whole warp (session 3's
-//     mapping, the rim forms now out of line).
+//     mapping, the rim forms out of line).
+//   WarpVoteInline: WarpVote with the general forms inline in the step kernel (session 3's
+//     kernel): no call, parameters from the constant bank, at the price of the general forms'
+//     registers in the kernel's allocation.
 // (A packed mapping, interior cells row by row from x = 1, ran at 0.64 of copy in FP32 on the
 // H100 against 0.83 aligned: every warp's accesses straddled sectors.)
-enum class StepMapping : unsigned { RowAligned = 0, WarpVote = 1 };
+enum class StepMapping : unsigned { RowAligned = 0, WarpVote = 1, WarpVoteInline = 2 };
+inline constexpr unsigned kStepMappings = 3;
+constexpr const char* mapping_name(StepMapping m) {
+  return m == StepMapping::RowAligned ? "row_aligned" : (m == StepMapping::WarpVote ? "warp_vote" : "warp_vote_inline");
+}
 
 // A box of cells [lo, hi) per axis (empty when some hi <= lo): the region of a split step
 // (rheo::FluidSolver::step_outside; box_step.cuh). Each cell's update reads and writes only
@@ -100,6 +108,7 @@ struct StepArgs {
   float* density = nullptr;      // cells: lattice density rho (1 = reference)
   float* velocity = nullptr;     // 3 * cells: force-corrected velocity, lattice units
   unsigned cells = 0;
+  unsigned nx_magic = 0;         // plane_divisor_magic(box.n[0]): the step kernel's row division
   bool all_fields = false;       // write density/velocity of every cell (else boundary cells only)
   // Thread mapping of the step kernel (StepMapping, step_impl.cuh); the same cells and results.
   StepMapping mapping = StepMapping::RowAligned;
@@ -246,8 +255,17 @@ RHEO_HD RHEO_LBM_INLINE void write_fields_from_post_collision(const StepArgs<S>&
   a.velocity[2 * n + cell] = uz;
 }
 
+// The value unchanged, but opaque to the device compiler's common-subexpression elimination.
+RHEO_HD RHEO_LBM_INLINE unsigned opaque_index(unsigned v) {
+#ifdef __CUDA_ARCH__
+  asm volatile("" : "+r"(v));
+#endif
+  return v;
+}
+
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
-RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
+RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned cell, int x, int y, int z,
+                                                  bool store = true) {
   constexpr int Q = VS::Q;
   using St = Storage<S>;
   const std::size_t n = a.cells;
@@ -273,11 +291,17 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
   }
   const float tau_extra = sponge_extra_tau(a.box, a.collision, x, y, z);
   (void)lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
-  if (a.all_fields) write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
+  if (a.all_fields && store) write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
 
-  // Scatter: PULL writes f*_i(x) to (x + c_i, i); in place writes f*_opp(i)(x) to (x, i).
+  // Scatter: PULL writes f*_i(x) to (x + c_i, i); in place writes f*_opp(i)(x) to (x, i). The
+  // addresses are formed anew from an opaque copy of the cell index: left to itself the compiler
+  // keeps the gather's 19 64-bit addresses live across collide() (SASS, CUDA 13.0: 80 bytes of
+  // spills in the FP16 interior form at 72 registers, 16 in FP32 at 80); one IMAD/LEA per store is
+  // cheaper. `store` false (a RowAligned thread whose cell is a rim thread's): no store at all.
+  S* const base = a.f + opaque_index(cell);
   RHEO_UNROLL
-  for (int i = 0; i < Q; ++i) St::store(own + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
+  for (int i = 0; i < Q; ++i)
+    if (store) St::store(base + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
 }
 
 // Per-axis links of a cell: the linear offset to its neighbour below / above along each axis
@@ -446,11 +470,12 @@ RHEO_HD RHEO_LBM_INLINE CellForm cell_form(const lbm::BoxBoundary& box, int x, i
 }
 
 // p = q d + r with 0 <= r < d, without a division per thread: q from the high half of p m with
-// m = floor((2^32 - 1) / d) (the same for every thread of a launch), which is q or q - 1 for
-// p < 2^24 (the deficit is below 2 p / 2^32 < 1), fixed by one remainder test. The plugin
-// refuses planes of 2^24 cells or more.
-RHEO_HD RHEO_LBM_INLINE void divide_plane_index(unsigned p, unsigned d, int& r_out, int& q_out) {
-  const unsigned m = 0xffffffffu / d;
+// m = floor((2^32 - 1) / d) (the same for every thread of a launch: the step kernel takes it
+// from StepArgs::nx_magic, computed on the host), which is q or q - 1 for p < 2^24 (the deficit
+// is below 2 p / 2^32 < 1), fixed by one remainder test. The plugin refuses planes of 2^24 cells
+// or more.
+RHEO_HD constexpr unsigned plane_divisor_magic(unsigned d) { return 0xffffffffu / d; }
+RHEO_HD RHEO_LBM_INLINE void divide_plane_index(unsigned p, unsigned d, unsigned m, int& r_out, int& q_out) {
 #ifdef __CUDA_ARCH__
   unsigned q = __umulhi(p, m);
 #else
@@ -463,6 +488,9 @@ RHEO_HD RHEO_LBM_INLINE void divide_plane_index(unsigned p, unsigned d, int& r_o
   }
   r_out = int(r);
   q_out = int(q);
+}
+RHEO_HD RHEO_LBM_INLINE void divide_plane_index(unsigned p, unsigned d, int& r_out, int& q_out) {
+  divide_plane_index(p, d, plane_divisor_magic(d), r_out, q_out);
 }
 
 // The pieces of the step kernel's RowAligned mapping (step_impl.cuh), called there in its own

@@ -104,6 +104,7 @@ StepArgs<S> LbmCuda::args(S* f) const {
   a.density = density_.data();
   a.velocity = velocity_.data();
   a.cells = unsigned(params_.cell_count());
+  a.nx_magic = plane_divisor_magic(unsigned(grid_.nx));
   a.all_fields = fields_every_step_;
   a.mapping = step_mapping();
   a.box = box_;
@@ -297,10 +298,13 @@ void LbmCuda::synchronize() { RHEO_CUDA_CHECK(cudaStreamSynchronize(stream_)); }
 void LbmCuda::set_step_mapping(StepMapping mapping) {
   const int q = params_.q();
   const bool fp16 = params_.precision == lbm::Precision::FP16;
+  if (unsigned(mapping) >= kStepMappings)
+    throw Error("lbm_cuda: thread mapping " + std::to_string(unsigned(mapping)) +
+                " does not exist (0 row-aligned, 1 warp vote, 2 warp vote with inline rim forms)");
   const bool is_default = mapping == default_step_mapping(q, fp16, false) && mapping == default_step_mapping(q, fp16, true);
   if (!is_default && !(kRegisterSweepBuilt && sweep_model(params_.collision, params_.les)))
     throw Error("lbm_cuda: this build has only the default thread mapping for this model "
-                "(-DRHEO_CUDA_REGISTER_SWEEP=ON builds both for BGK + Smagorinsky)");
+                "(-DRHEO_CUDA_REGISTER_SWEEP=ON builds all three for BGK + Smagorinsky)");
   mapping_ = mapping;
   mapping_set_ = true;
 }

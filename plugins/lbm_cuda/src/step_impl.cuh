@@ -23,10 +23,15 @@ __device__ __noinline__ void update_rim_cell(const StepArgs<S>& a, unsigned cell
 
 // Thread mapping (StepMapping, aa_step.hpp): blockIdx.y = z, p the thread of the plane. Each cell
 // is one thread's, whatever order runs it: the AA pattern is race-free per cell (aa_step.hpp).
-// The mapping is a template parameter: both in one kernel spilled 15-30 B at 64-80 registers
+// The mapping is a template parameter: two in one kernel spilled 15-30 B at 64-80 registers
 // (ptxas CUDA 13.0), each alone is spill-free there. RowAligned takes the branches of
-// map_row_aligned_thread() here, interior form first; WarpVote: one vote per warp (blocks are
-// whole warps) for the cheapest form all its 32 cells allow.
+// map_row_aligned_thread() here, interior form first; WarpVote(Inline): one vote per warp (blocks
+// are whole warps) for the cheapest form all its 32 cells allow.
+// Every branch into the interior form is warp-uniform (a vote): under a divergent branch (session
+// 4's RowAligned `if (p < rows)`, then a per-thread return) ptxas copied the global memory
+// descriptor into a fresh uniform register pair before every load and store (SASS: ~70 R2UR in
+// the interior form, ~11% of its instructions), so the RowAligned threads at x = 0 and nx - 1
+// run the interior form with their stores off instead of returning.
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, StepMapping MAPPING,
           int REGS>
 __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S> a) {
@@ -35,25 +40,40 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
   const int z = int(blockIdx.y);
   const unsigned cell_of_plane = unsigned(z) * nxy;
   int x, y;
-  if constexpr (MAPPING == StepMapping::WarpVote) {
+  if constexpr (MAPPING == StepMapping::WarpVote || MAPPING == StepMapping::WarpVoteInline) {
     const bool valid = p < nxy;
-    divide_plane_index(p, nx, x, y);
+    divide_plane_index(p, nx, a.nx_magic, x, y);
     const bool warp_interior = __all_sync(0xffffffffu, valid && is_interior(a.box, x, y, z));
     const bool warp_yz_interior = __all_sync(0xffffffffu, valid && is_yz_interior(a.box, y, z));
     // Split step (box_step.cuh): the region's cells are skipped after the votes (the warp's other
     // cells keep the form all 32 allow).
     if (!valid || in_step_region(a.region, x, y, z)) return;
-    if (warp_interior) update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + p, x, y, z);
-    else if (warp_yz_interior) update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
-    else update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + p, x, y, z);
+    if (warp_interior) {
+      update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + p, x, y, z);
+    } else if constexpr (MAPPING == StepMapping::WarpVoteInline) {
+      if (warp_yz_interior) update_cell_general<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
+      else update_cell_general<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + p, x, y, z);
+    } else {
+      if (warp_yz_interior) update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
+      else update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + p, x, y, z);
+    }
   } else {
     if (plane_has_interior(a.box, z)) {
       const unsigned rows = interior_row_threads(a.box);
-      if (p < rows) {
-        divide_plane_index(p, nx, x, y);
+      if (__all_sync(0xffffffffu, p < rows)) {  // the whole warp in interior rows (see above)
+        divide_plane_index(p, nx, a.nx_magic, x, y);
         ++y;
-        if (x < 1 || x + 2 > int(nx)) return;  // x = 0 or nx - 1: a rim thread's cell
-        if (in_step_region(a.region, x, y, z)) return;  // split step: box_step.cuh
+        // x = 0 or nx - 1: a rim thread's cell; split step: box_step.cuh's.
+        const bool mine = x >= 1 && x + 2 <= int(nx) && !in_step_region(a.region, x, y, z);
+        update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z,
+                                                         mine);
+        return;
+      }
+      if (p < rows) {  // a warp straddling the last interior row's end (when 32 does not divide it)
+        divide_plane_index(p, nx, a.nx_magic, x, y);
+        ++y;
+        if (x < 1 || x + 2 > int(nx)) return;
+        if (in_step_region(a.region, x, y, z)) return;
         update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
         return;
       }
@@ -65,7 +85,7 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
       }
     } else {
       if (p >= nxy) return;
-      divide_plane_index(p, nx, x, y);
+      divide_plane_index(p, nx, a.nx_magic, x, y);
     }
     if (in_step_region(a.region, x, y, z)) return;
     update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
@@ -109,11 +129,18 @@ void launch_step_variant(const StepArgs<S>& a, const LaunchShape& shape, cudaStr
   if (a.mapping == kDefaultMapping)
     return launch_step_mapping<VS, S, M, LES, FORCE, PULL, kDefaultMapping>(a, shape, stream);
 #ifdef RHEO_CUDA_REGISTER_SWEEP
-  constexpr StepMapping kOther =
-      kDefaultMapping == StepMapping::WarpVote ? StepMapping::RowAligned : StepMapping::WarpVote;
-  if constexpr (sweep_model(M, LES)) return launch_step_mapping<VS, S, M, LES, FORCE, PULL, kOther>(a, shape, stream);
+  if constexpr (sweep_model(M, LES)) {
+    switch (a.mapping) {
+      case StepMapping::RowAligned:
+        return launch_step_mapping<VS, S, M, LES, FORCE, PULL, StepMapping::RowAligned>(a, shape, stream);
+      case StepMapping::WarpVote:
+        return launch_step_mapping<VS, S, M, LES, FORCE, PULL, StepMapping::WarpVote>(a, shape, stream);
+      case StepMapping::WarpVoteInline:
+        return launch_step_mapping<VS, S, M, LES, FORCE, PULL, StepMapping::WarpVoteInline>(a, shape, stream);
+    }
+  }
 #endif
-  throw rheo::Error("lbm_cuda: the other thread mapping is built only with RHEO_CUDA_REGISTER_SWEEP for BGK + Smagorinsky");
+  throw rheo::Error("lbm_cuda: the other thread mappings are built only with RHEO_CUDA_REGISTER_SWEEP for BGK + Smagorinsky");
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES>

@@ -117,6 +117,15 @@ class AaHost {
     ++steps_;
   }
 
+  // The interior form of cell (x, y, z) with its stores off (store = false), in the layout the
+  // state is in: what the RowAligned kernel's x-edge threads of interior rows run.
+  void interior_form_with_stores_off(int x, int y, int z) {
+    const StepArgs<S> a = args();
+    const unsigned c = s_.index(x, y, z);
+    if (steps_ % 2 == 0) update_cell_interior<VS, S, M, LES, FORCE, true>(a, c, x, y, z, false);
+    else update_cell_interior<VS, S, M, LES, FORCE, false>(a, c, x, y, z, false);
+  }
+
   // Every step writes every cell's fields (the plugin's mode once velocity() or density() was
   // asked for), instead of the boundary cells' only.
   void set_all_fields(bool on) { all_fields_ = on; }
@@ -177,6 +186,7 @@ class AaHost {
     a.density = rho_.data();
     a.velocity = u_.data();
     a.cells = unsigned(n_);
+    a.nx_magic = plane_divisor_magic(unsigned(s_.box.n[0]));
     a.all_fields = all_fields_;
     a.box = s_.box;
     a.collision = s_.collision;

@@ -230,10 +230,11 @@ TEST(AaPattern, KernelThreadMappingsCoverEveryCellOnceInAnAdmissibleForm) {
   for (const std::array<int, 3>& n : {std::array<int, 3>{3, 3, 3}, {2, 5, 4}, {5, 2, 4}, {1, 1, 1},
                                       {70, 9, 3}, {33, 34, 6}, {64, 4, 4}})
     sizes.push_back(n);
-  for (const StepMapping mapping : {StepMapping::RowAligned, StepMapping::WarpVote})
+  // WarpVoteInline maps threads exactly as WarpVote (the forms are inline, not other forms).
+  for (const StepMapping mapping : {StepMapping::RowAligned, StepMapping::WarpVote, StepMapping::WarpVoteInline})
     for (const std::array<int, 3>& n : sizes) {
-      SCOPED_TRACE(std::to_string(n[0]) + "x" + std::to_string(n[1]) + "x" + std::to_string(n[2]) +
-                   (mapping == StepMapping::RowAligned ? " row-aligned" : " warp vote"));
+      SCOPED_TRACE(std::to_string(n[0]) + "x" + std::to_string(n[1]) + "x" + std::to_string(n[2]) + " " +
+                   mapping_name(mapping));
       lbm::BoxBoundary box{};
       for (int a = 0; a < 3; ++a) box.n[a] = n[a];
       const unsigned nxy = unsigned(n[0] * n[1]);
@@ -293,9 +294,10 @@ TEST(AaPattern, KernelThreadMappingsCoverEveryCellOnceInAnAdmissibleForm) {
 // and the largest p for each.
 TEST(AaPattern, PlaneIndexDivisionIsExact) {
   int wrong = 0;
+  // The kernel's form: the magic from StepArgs::nx_magic (plane_divisor_magic(), on the host).
   auto check = [&](unsigned p, unsigned d) {
     int r = -1, q = -1;
-    divide_plane_index(p, d, r, q);
+    divide_plane_index(p, d, plane_divisor_magic(d), r, q);
     wrong += (unsigned(q) != p / d || unsigned(r) != p % d) ? 1 : 0;
   };
   for (unsigned d = 1; d <= 300; ++d)
@@ -335,6 +337,40 @@ void expect_fields_every_step_match_on_demand() {
 TEST(AaPattern, FieldsEveryStepHaveTheBitsOfFieldsOnDemand) {
   expect_fields_every_step_match_on_demand<float>();
   expect_fields_every_step_match_on_demand<__half>();
+}
+
+// The RowAligned kernel runs the interior form with its stores off on the x-edge threads of
+// interior rows (their cells are rim threads'; step_impl.cuh): such an update must leave every
+// population and field as it was, in both layouts, with fields written every step. (The reads it
+// does are of the neighbouring rows' cells: inside the array for 1 <= y, z <= n - 2.)
+template <class S>
+void expect_interior_form_with_stores_off_changes_nothing() {
+  const LatticeSetup setup = make_setup(kBoxes[5], 0.52f, 0.16f, true, 13);
+  AaHost<lbm::D3Q19, S, CollisionModel::BGK, LesModel::Smagorinsky, true> host(setup);
+  host.set_all_fields(true);
+  const int nx = setup.box.n[0], ny = setup.box.n[1], nz = setup.box.n[2];
+  for (int parity = 0; parity < 2; ++parity) {
+    SCOPED_TRACE(std::string(Storage<S>::name) + (parity == 0 ? " layout N (in place)" : " layout O (pull)"));
+    host.step();  // populations and fields away from the initial state; parity flips each time
+    const std::vector<S> f = host.storage();
+    const std::vector<float> u = host.velocity(), rho = host.density();
+    int updates = 0;
+    for (int z = 1; z + 1 < nz; ++z)
+      for (int y = 1; y + 1 < ny; ++y)
+        for (const int x : {0, nx - 1}) {
+          host.interior_form_with_stores_off(x, y, z);
+          ++updates;
+        }
+    EXPECT_EQ(updates, 2 * (ny - 2) * (nz - 2));
+    EXPECT_EQ(std::memcmp(host.storage().data(), f.data(), f.size() * sizeof(S)), 0);
+    EXPECT_EQ(std::memcmp(host.velocity().data(), u.data(), u.size() * sizeof(float)), 0);
+    EXPECT_EQ(std::memcmp(host.density().data(), rho.data(), rho.size() * sizeof(float)), 0);
+  }
+}
+
+TEST(AaPattern, InteriorFormWithStoresOffChangesNothing) {
+  expect_interior_form_with_stores_off_changes_nothing<float>();
+  expect_interior_form_with_stores_off_changes_nothing<__half>();
 }
 
 }  // namespace

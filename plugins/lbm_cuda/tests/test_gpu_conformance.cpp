@@ -79,10 +79,10 @@ double max_difference(const std::vector<float>& a, const std::vector<float>& b, 
 TEST(LbmCudaConformance, MatchesLbmCpuAfter1000StepsFp32) {
   RHEO_REQUIRE_GPU();
   const SceneRun cpu = run_scene(cpu_backend(), "fp32", 1000, false);
-  // Both thread mappings where the build has both (the register-sweep build; the scene's model is
+  // Every thread mapping where the build has them all (the register-sweep build; the scene's model is
   // the sweep model, BGK + Smagorinsky), else the default one.
   std::vector<std::optional<StepMapping>> mappings{std::nullopt};
-  if (kRegisterSweepBuilt) mappings = {StepMapping::RowAligned, StepMapping::WarpVote};
+  if (kRegisterSweepBuilt) mappings = {StepMapping::RowAligned, StepMapping::WarpVote, StepMapping::WarpVoteInline};
   else std::printf("this build has only the default thread mapping (no RHEO_CUDA_REGISTER_SWEEP): checking that one\n");
   for (const std::optional<StepMapping>& mapping : mappings)
     for (bool fields_from_start : {false, true}) {
@@ -94,7 +94,7 @@ TEST(LbmCudaConformance, MatchesLbmCpuAfter1000StepsFp32) {
         disturbance = std::fmax(disturbance, std::fabs(double(cpu.velocity[k]) - cpu.inflow_lattice * std::cos(kPi / 6)));
       std::printf("fp32, %s mapping, fields %s: max |u_gpu - u_cpu| = %.3e lattice = %.3e of the inflow (at "
                   "component-index %zu); max |u_x - U_x| = %.3f of the inflow\n",
-                  !mapping ? "default" : (*mapping == StepMapping::RowAligned ? "row-aligned" : "warp-vote"),
+                  !mapping ? "default" : mapping_name(*mapping),
                   fields_from_start ? "every step" : "on demand", d, d / cpu.inflow_lattice, where,
                   disturbance / cpu.inflow_lattice);
       // Acceptance (issue 4): max |du| <= 1e-5 of the inflow speed after 1000 steps.
