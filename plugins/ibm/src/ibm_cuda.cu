@@ -721,7 +721,8 @@ struct Ibm::Device {
   // RHEO_IBM_WAIT=sync: wait for the attached-fluid sums with cudaStreamSynchronize instead of
   // polling the flag the reduction's last block writes to mapped memory.
   // RHEO_IBM_SPLIT=0: no split step (below); the coupling runs on the fluid's stream between steps.
-  bool tile = true, sort = true, profile = false, poll = true, split_on = true;
+  // RHEO_IBM_SPLIT=normal: the split with the coupling's stream at normal priority (benchmark).
+  bool tile = true, sort = true, profile = false, poll = true, split_on = true, high_priority = true;
   // Split step (session 5; rheo::FluidSolver::step_outside): the fluid's cells outside the box of
   // the fish's stencils (this step's and last step's positions) step on the fluid's stream while
   // this step's coupling runs on `coupling` (a high-priority stream); the box's cells step after
@@ -749,6 +750,7 @@ struct Ibm::Device {
     poll = !(wait && std::string(wait) == "sync");
     const char* split_env = std::getenv("RHEO_IBM_SPLIT");
     split_on = !(split_env && std::string(split_env) == "0");
+    high_priority = !(split_env && std::string(split_env) == "normal");
     if (profile)
       for (cudaEvent_t& e : ev) check(cudaEventCreate(&e), "cudaEventCreate");
   }
@@ -938,7 +940,8 @@ bool Ibm::exchange_device_rig() {
     if (!dev.coupling) {
       int least = 0, greatest = 0;
       check(cudaDeviceGetStreamPriorityRange(&least, &greatest), "cudaDeviceGetStreamPriorityRange");
-      check(cudaStreamCreateWithPriority(&dev.coupling, cudaStreamNonBlocking, greatest), "cudaStreamCreateWithPriority");
+      check(cudaStreamCreateWithPriority(&dev.coupling, cudaStreamNonBlocking, dev.high_priority ? greatest : least),
+            "cudaStreamCreateWithPriority");
       check(cudaEventCreateWithFlags(&dev.fluid_ready, cudaEventDisableTiming), "cudaEventCreate");
       check(cudaEventCreateWithFlags(&dev.coupling_done, cudaEventDisableTiming), "cudaEventCreate");
     }

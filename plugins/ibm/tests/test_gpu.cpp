@@ -324,12 +324,14 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
   // compares session 4's default with the split step (session 5's default).
   const CostVariant variants[] = {
       {"markers on the device, block tiles, Morton order, polled flag, no split (session 4's default)", true, nullptr, nullptr, nullptr, "0"},
+      {"markers on the device, tiles, Morton, polled flag, split step, coupling stream at normal priority", true, nullptr, nullptr, nullptr,
+       "normal"},
       {"markers on the device, tiles, Morton, polled flag, split step (default)", true, nullptr, nullptr, nullptr, nullptr}};
   using clock = std::chrono::steady_clock;
   for (const CostVariant& var : variants) {
     const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort), wait("RHEO_IBM_WAIT", var.wait),
         split("RHEO_IBM_SPLIT", var.split);
-    const bool splits = var.split == nullptr;
+    const bool splits = var.split == nullptr || std::string(var.split) != "0";
     {
       auto c = cost_scene(var.device_markers);
       Scene& s = c->s;
