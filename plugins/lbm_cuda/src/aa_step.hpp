@@ -119,6 +119,14 @@ struct StepArgs {
   // true: only the cells of `region` are updated (box_step.cuh).
   StepRegion region{};
   bool region_only = false;
+  // The interior form's per-direction base pointers (set_interior_bases(), on the host): the
+  // location direction i gathers from / scatters to is base[i] + cell. Layout O (PULL): gather
+  // f + opp(i) n - (c_i . (1, nx, nxy)), scatter f + i n + (c_i . (1, nx, nxy)); layout N: f + i n
+  // both. In the constant bank they make each address one IMAD.WIDE (SASS: the offsets computed
+  // per thread cost ~60 uniform and move instructions in the FP16 pull form).
+  S* pull_gather[27] = {};
+  S* pull_scatter[27] = {};
+  S* own_slot[27] = {};
 };
 
 // Sources of the Q directions of cell (x, y, z): kind and the linear index of the (wrapped)
@@ -222,6 +230,33 @@ RHEO_HD RHEO_LBM_INLINE unsigned scatter_offset(int i, unsigned n, unsigned nx, 
   return PULL ? unsigned(i) * n + neighbour : unsigned(i) * n;
 }
 
+// Fills StepArgs' interior base pointers from f, cells and box (call after setting those). A box
+// without interior cells keeps them null (no interior form runs; the offsets assume n >= 3 nxy).
+template <class VS, class S>
+void set_interior_bases(StepArgs<S>& a) {
+  if (a.box.n[0] < 3 || a.box.n[1] < 3 || a.box.n[2] < 3) return;
+  const unsigned n = a.cells, nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
+  for (int i = 0; i < VS::Q; ++i) {
+    a.pull_gather[i] = a.f + gather_offset<VS, true>(i, n, nx, nxy);
+    a.pull_scatter[i] = a.f + scatter_offset<VS, true>(i, n, nx, nxy);
+    a.own_slot[i] = a.f + gather_offset<VS, false>(i, n, nx, nxy);
+  }
+}
+
+// Base pointer of direction i for the gather (SCATTER false) or the scatter of the interior form.
+// A host caller that did not set_interior_bases() (a test building StepArgs by hand) gets the same
+// pointer computed here; the device always reads the table.
+template <class VS, bool PULL, bool SCATTER, class S>
+RHEO_HD RHEO_LBM_INLINE S* interior_base(const StepArgs<S>& a, int i) {
+#ifndef __CUDA_ARCH__
+  if (a.own_slot[0] == nullptr) {
+    const unsigned n = a.cells, nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
+    return a.f + (SCATTER ? scatter_offset<VS, PULL>(i, n, nx, nxy) : gather_offset<VS, PULL>(i, n, nx, nxy));
+  }
+#endif
+  return PULL ? (SCATTER ? a.pull_scatter[i] : a.pull_gather[i]) : a.own_slot[i];
+}
+
 // Density and force-corrected velocity of an interior cell after a step, from its post-collision
 // populations: collision keeps the density and adds F to the momentum exactly (BGK, TRT and the
 // regularized model of lattice.hpp alike), so u = (sum c f* - F/2) / rho with the step's force.
@@ -270,18 +305,13 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
   using St = Storage<S>;
   const std::size_t n = a.cells;
 
-  // Addresses: one per-thread pointer to the cell's slot 0, plus a per-direction signed 64-bit
-  // offset that is the same for every thread (computed once per kernel from the constant bank, in
-  // uniform registers): only the two registers of `own` stay live across collide() for the
-  // scatter, instead of a 32-bit index (and its widening) per direction. Interior cells only, so
-  // every address lies inside the array.
-  const unsigned n32 = a.cells, nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
-  S* const own = a.f + cell;
+  // Addresses: a per-direction base pointer from the constant bank (StepArgs::pull_gather, ...)
+  // plus the cell index. Interior cells only, so every address lies inside the array.
 
   // Gather: PULL reads f*_i(x - c_i) at (x - c_i, opp(i)); in place reads (x, i).
   float f[Q];
   RHEO_UNROLL
-  for (int i = 0; i < Q; ++i) f[i] = St::load(own + gather_offset<VS, PULL>(i, n32, nx, nxy));
+  for (int i = 0; i < Q; ++i) f[i] = St::load(interior_base<VS, PULL, false>(a, i) + cell);
 
   float fx = 0.0f, fy = 0.0f, fz = 0.0f;
   if (FORCE) {
@@ -296,12 +326,12 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_interior(const StepArgs<S>& a, unsigned
   // Scatter: PULL writes f*_i(x) to (x + c_i, i); in place writes f*_opp(i)(x) to (x, i). The
   // addresses are formed anew from an opaque copy of the cell index: left to itself the compiler
   // keeps the gather's 19 64-bit addresses live across collide() (SASS, CUDA 13.0: 80 bytes of
-  // spills in the FP16 interior form at 72 registers, 16 in FP32 at 80); one IMAD/LEA per store is
-  // cheaper. `store` false (a RowAligned thread whose cell is a rim thread's): no store at all.
-  S* const base = a.f + opaque_index(cell);
+  // spills in the FP16 interior form at 72 registers, 16 in FP32 at 80); one IMAD.WIDE per store
+  // is cheaper. `store` false (a RowAligned thread whose cell is a rim thread's): no store at all.
+  const unsigned scatter_cell = opaque_index(cell);
   RHEO_UNROLL
   for (int i = 0; i < Q; ++i)
-    if (store) St::store(base + scatter_offset<VS, PULL>(i, n32, nx, nxy), PULL ? f[i] : f[lbm::opposite(i)]);
+    if (store) St::store(interior_base<VS, PULL, true>(a, i) + scatter_cell, PULL ? f[i] : f[lbm::opposite(i)]);
 }
 
 // Per-axis links of a cell: the linear offset to its neighbour below / above along each axis

@@ -192,6 +192,7 @@ class AaHost {
     a.collision = s_.collision;
     const auto inlet = inflow_equilibrium<VS>(s_);
     for (int i = 0; i < VS::Q; ++i) a.inlet[i] = inlet[std::size_t(i)];
+    set_interior_bases<VS>(a);  // the table the GPU reads (tests of the interior form cover it)
     return a;
   }
 
