@@ -103,6 +103,11 @@ Schema Swim::schema() {
   s.real("ramp_time", "s", d.gait.ramp_time, "the amplitude grows smoothly from 0 over this time").range(0.0, 1e3);
   s.real("kp", "N m/rad", d.gait.kp, "PD stiffness of the joint tracking").range(0.0, 1e6);
   s.real("kd", "N m s/rad", d.gait.kd, "PD damping of the joint tracking").range(0.0, 1e6);
+  s.reals("kp_scale", "1", d.gait.kp_scale, "per-joint multipliers of kp, one per actuated joint (empty: all 1)")
+      .range(0.0, 1e6);
+  s.real("rate_feedforward", "N m s/rad", d.gait.rate_feedforward,
+         "adds this times the target joint rate to the torque (with the body's joint_damping equal to it: a stable PD)")
+      .range(0.0, 1e6);
   s.string("segment_angle", "chord", "joint targets from the chords between joints or the midline slope")
       .choices({"chord", "slope"});
   s.reals("start", "m", {d.start.x(), d.start.y(), d.start.z()}, "start centroid (x, y) and swimming plane z")
@@ -121,6 +126,8 @@ Swim::Swim(const Config& c) {
   p_.gait.ramp_time = c.get<double>("ramp_time");
   p_.gait.kp = c.get<double>("kp");
   p_.gait.kd = c.get<double>("kd");
+  p_.gait.kp_scale = c.get<std::vector<double>>("kp_scale");
+  p_.gait.rate_feedforward = c.get<double>("rate_feedforward");
   p_.gait.segment_angle =
       c.get<std::string>("segment_angle") == "chord" ? gait::SegmentAngle::Chord : gait::SegmentAngle::Slope;
   const auto start = c.get<std::vector<double>>("start");
@@ -151,6 +158,9 @@ std::vector<double> Swim::reset(std::uint64_t /*seed*/, World& world) {
   if (!(length_ > 0)) throw Error("swim: the body reports no length; it needs an articulated fish body");
   if (joint_s_.size() != body->num_joints())
     throw Error("swim: the body reports " + std::to_string(joint_s_.size()) + " joint arclengths for " +
+                std::to_string(body->num_joints()) + " actuated joints");
+  if (!p_.gait.kp_scale.empty() && p_.gait.kp_scale.size() != body->num_joints())
+    throw Error("swim: kp_scale has " + std::to_string(p_.gait.kp_scale.size()) + " values but the body has " +
                 std::to_string(body->num_joints()) + " actuated joints");
   // Validate the joint placement once, with a clear message.
   try {

@@ -118,6 +118,21 @@ TEST(Gait, PdTorquesClampToEffortLimits) {
   EXPECT_THROW(pd_torques(p, target, std::vector<double>{0.0}, qd, limit), std::invalid_argument);
 }
 
+TEST(Gait, PerJointGainsAndRateFeedForward) {
+  GaitParams p;
+  p.kp = 2;
+  p.kp_scale = {1.0, 0.5, 3.0};
+  p.rate_feedforward = 0.1;
+  JointTargets target{{0.1, 0.2, -0.1}, {1.0, 0.0, -2.0}};
+  const std::vector<double> q = {0.0, 0.0, 0.0}, qd = {5.0, 5.0, 5.0}, limit = {2.0, 2.0, 2.0};
+  const auto tau = pd_torques(p, target, q, qd, limit);
+  EXPECT_NEAR(tau[0], 2 * 1.0 * 0.1 + 0.1 * 1.0, 1e-15);   // the feed-forward ignores the joint's own rate
+  EXPECT_NEAR(tau[1], 2 * 0.5 * 0.2, 1e-15);
+  EXPECT_NEAR(tau[2], 2 * 3.0 * -0.1 + 0.1 * -2.0, 1e-15);
+  p.kp_scale = {1.0};
+  EXPECT_THROW(pd_torques(p, target, q, qd, limit), std::invalid_argument);  // one scale per joint
+}
+
 TEST(Gait, RefusesBadJointPlacement) {
   const GaitParams p;
   EXPECT_THROW(joint_targets(p, 0.3, std::vector<double>{0.2, 0.1}, 0), std::invalid_argument);
