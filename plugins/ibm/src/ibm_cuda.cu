@@ -271,12 +271,14 @@ __device__ inline double lane_sum(double v) {
   for (int o = kLanes / 2; o > 0; o >>= 1) v += __shfl_xor_sync(0xffffffffu, v, o, kLanes);
   return v;
 }
-// Marker and lane of this thread in a lane kernel.
-__device__ inline void marker_lane(std::size_t& i, int& lane) {
-  const std::size_t t = blockIdx.x * std::size_t(blockDim.x) + threadIdx.x;
+// Marker and lane of this thread in a lane kernel (of virtual block vb: the kernels that may run
+// on fewer blocks than markers need loop over their virtual blocks, RHEO_IBM_GRID).
+__device__ inline void marker_lane(unsigned vb, std::size_t& i, int& lane) {
+  const std::size_t t = vb * std::size_t(blockDim.x) + threadIdx.x;
   i = t / kLanes;
   lane = int(t % kLanes);
 }
+__device__ inline void marker_lane(std::size_t& i, int& lane) { marker_lane(blockIdx.x, i, lane); }
 
 // Block tiles for spreading (session 4). ~100 markers per cell face on the paper's grid: every
 // cell near the fish receives ~1000 float atomics per field per step from 64-cell stencils, all on
@@ -422,12 +424,14 @@ __device__ inline void tile_zero(const Dims& g, const Tile& t, int cells, float*
 __device__ inline double lane0(double v) { return __shfl_sync(0xffffffffu, v, 0, kLanes); }
 
 // Positions by skinning, predicted momentum m* = I[u + f/2], the volumes spread for the overlap.
-__global__ void rig_predict_kernel(int kind, Dims g, Frames frames, Rig rig, RigMarkers m, Scales sc, const float* u,
-                                   const float* f, float* scratch, int two_step_mode, bool tile) {  // two_step 0 off, 1 first step, 2 on
+// (The body of rig_predict_kernel and of its register-bounded twin: RHEO_IBM_BOUNDS.)
+__device__ __forceinline__ void rig_predict(unsigned vb, int kind, const Dims& g, const Frames& frames, const Rig& rig, const RigMarkers& m,
+                                            const Scales& sc, const float* u, const float* f, float* scratch, int two_step_mode,
+                                            bool tile) {  // two_step 0 off, 1 first step, 2 on
   __shared__ Tile sh;
   std::size_t i;
   int lane;
-  marker_lane(i, lane);
+  marker_lane(vb, i, lane);
   const bool active = i < rig.n;
   // Lane 0 skins the marker, its lanes take the position.
   double X = 0, Y = 0, Z = 0;
@@ -484,11 +488,12 @@ __global__ void rig_predict_kernel(int kind, Dims g, Frames frames, Rig rig, Rig
 // Overlap S = I[spread(dV)] at each marker (1 without normalisation); `f` non-null: the force
 // field is cleared where the last step spread into it (the prediction read it in the kernel
 // before; the field held nothing else: the coupler owns it, rheo::FluidSolver::force).
-__global__ void rig_overlap_kernel(int kind, Dims g, RigMarkers m, std::size_t n, const float* scratch, float* f, bool tile) {
+__device__ __forceinline__ void rig_overlap(unsigned vb, int kind, const Dims& g, const RigMarkers& m, std::size_t n, const float* scratch,
+                                            float* f, bool tile) {
   __shared__ Tile sh;
   std::size_t i;
   int lane;
-  marker_lane(i, lane);
+  marker_lane(vb, i, lane);
   const bool active = i < n;
   double s = 0;
   if (scratch) {  // uniform over the grid
@@ -554,11 +559,12 @@ __global__ void rig_attach_kernel(Frames frames, Rig rig, RigMarkers m, Scales s
 
 // Targets U_i by skinning the end-of-step frames, F = relaxation (U - m*) / S, spread F dV; the
 // overlap grid is cleared where this step spread into it (its reads finished in an earlier kernel).
-__global__ void rig_force_kernel(int kind, Dims g, Frames end, Rig rig, RigMarkers m, Scales sc, float* f, float* scratch, bool tile) {
+__device__ __forceinline__ void rig_force(unsigned vb, int kind, const Dims& g, const Frames& end, const Rig& rig, const RigMarkers& m,
+                                          const Scales& sc, float* f, float* scratch, bool tile) {
   __shared__ Tile sh;
   std::size_t i;
   int lane;
-  marker_lane(i, lane);
+  marker_lane(vb, i, lane);
   const bool active = i < rig.n;
   const double X = active ? m.X[i] : 0.0, Y = active ? m.Y[i] : 0.0, Z = active ? m.Z[i] : 0.0;
   double v[3] = {0, 0, 0};
@@ -593,6 +599,39 @@ __global__ void rig_force_kernel(int kind, Dims g, Frames end, Rig rig, RigMarke
     });
   }
 }
+
+// The kernels, and twins bounded to 5 (prediction: 64 -> 48 registers, 32 B of spills by ptxas
+// 13.0) and 6 (forcing: 50 -> 40, none) blocks of 256 threads per multiprocessor (RHEO_IBM_BOUNDS=1).
+// With the split step these kernels share the multiprocessors with the fluid's step (the session-5
+// H100 run A: that step slowed by ~39 us while they ran: a high-priority kernel whose blocks all
+// fit takes every multiprocessor it can, and these are latency-bound); a smaller footprint per
+// block, or fewer blocks looping over the virtual blocks (RHEO_IBM_GRID = blocks; the same work
+// and bits per virtual block), may cost it less. __grid_constant__: the frames are read in place.
+#define RHEO_IBM_VIRTUAL_BLOCKS(call) \
+  for (unsigned vb = blockIdx.x; vb < virtual_blocks; vb += gridDim.x) call
+__global__ void rig_predict_kernel(unsigned virtual_blocks, int kind, Dims g, const __grid_constant__ Frames frames, Rig rig, RigMarkers m,
+                                   Scales sc, const float* u, const float* f, float* scratch, int two_step_mode, bool tile) {
+  RHEO_IBM_VIRTUAL_BLOCKS(rig_predict(vb, kind, g, frames, rig, m, sc, u, f, scratch, two_step_mode, tile));
+}
+__global__ void __launch_bounds__(kLaneThreads, 5)
+    rig_predict_kernel_bounded(unsigned virtual_blocks, int kind, Dims g, const __grid_constant__ Frames frames, Rig rig, RigMarkers m,
+                               Scales sc, const float* u, const float* f, float* scratch, int two_step_mode, bool tile) {
+  RHEO_IBM_VIRTUAL_BLOCKS(rig_predict(vb, kind, g, frames, rig, m, sc, u, f, scratch, two_step_mode, tile));
+}
+__global__ void rig_overlap_kernel(unsigned virtual_blocks, int kind, Dims g, RigMarkers m, std::size_t n, const float* scratch, float* f,
+                                   bool tile) {
+  RHEO_IBM_VIRTUAL_BLOCKS(rig_overlap(vb, kind, g, m, n, scratch, f, tile));
+}
+__global__ void rig_force_kernel(unsigned virtual_blocks, int kind, Dims g, const __grid_constant__ Frames end, Rig rig, RigMarkers m,
+                                 Scales sc, float* f, float* scratch, bool tile) {
+  RHEO_IBM_VIRTUAL_BLOCKS(rig_force(vb, kind, g, end, rig, m, sc, f, scratch, tile));
+}
+__global__ void __launch_bounds__(kLaneThreads, 6)
+    rig_force_kernel_bounded(unsigned virtual_blocks, int kind, Dims g, const __grid_constant__ Frames end, Rig rig, RigMarkers m,
+                             Scales sc, float* f, float* scratch, bool tile) {
+  RHEO_IBM_VIRTUAL_BLOCKS(rig_force(vb, kind, g, end, rig, m, sc, f, scratch, tile));
+}
+#undef RHEO_IBM_VIRTUAL_BLOCKS
 
 // Slip after forcing, |U - (m* + I[f])|^2 (lattice units), per marker.
 __global__ void rig_slip_kernel(int kind, Dims g, RigMarkers m, std::size_t n, const float* f) {
@@ -722,7 +761,10 @@ struct Ibm::Device {
   // polling the flag the reduction's last block writes to mapped memory.
   // RHEO_IBM_SPLIT=0: no split step (below); the coupling runs on the fluid's stream between steps.
   // RHEO_IBM_SPLIT=normal: the split with the coupling's stream at normal priority (benchmark).
-  bool tile = true, sort = true, profile = false, poll = true, split_on = true, high_priority = true;
+  // RHEO_IBM_BOUNDS=1: the register-bounded prediction and forcing kernels (benchmark).
+  // RHEO_IBM_GRID=<blocks>: the lane kernels on at most that many blocks, looping (benchmark).
+  bool tile = true, sort = true, profile = false, poll = true, split_on = true, high_priority = true, bounded = false;
+  unsigned grid_cap = 0;
   // Split step (session 5; rheo::FluidSolver::step_outside): the fluid's cells outside the box of
   // the fish's stencils (this step's and last step's positions) step on the fluid's stream while
   // this step's coupling runs on `coupling` (a high-priority stream); the box's cells step after
@@ -751,6 +793,9 @@ struct Ibm::Device {
     const char* split_env = std::getenv("RHEO_IBM_SPLIT");
     split_on = !(split_env && std::string(split_env) == "0");
     high_priority = !(split_env && std::string(split_env) == "normal");
+    const char* bounds_env = std::getenv("RHEO_IBM_BOUNDS");
+    bounded = bounds_env && std::string(bounds_env) == "1";
+    if (const char* grid_env = std::getenv("RHEO_IBM_GRID")) grid_cap = unsigned(std::strtoul(grid_env, nullptr, 10));
     if (profile)
       for (cudaEvent_t& e : ev) check(cudaEventCreate(&e), "cudaEventCreate");
   }
@@ -962,15 +1007,23 @@ bool Ibm::exchange_device_rig() {
 
   const auto t_launch = std::chrono::steady_clock::now();
   dev.record(Device::kBegin, ks);
-  rig_predict_kernel<<<lane_blocks, kLaneThreads, 0, ks>>>(kind, g, dev.start, rig, m, sc, u.data, f.data, scratch,
-                                                            two_step_mode(n), dev.tile);
+  const int two_step_now = two_step_mode(n);
+  // Blocks of the lane kernels: one per virtual block (16 markers), or RHEO_IBM_GRID of them looping.
+  const unsigned grid_blocks = dev.grid_cap > 0 ? std::min(lane_blocks, dev.grid_cap) : lane_blocks;
+  if (dev.bounded)
+    rig_predict_kernel_bounded<<<grid_blocks, kLaneThreads, 0, ks>>>(lane_blocks, kind, g, dev.start, rig, m, sc, u.data, f.data, scratch,
+                                                                     two_step_now, dev.tile);
+  else
+    rig_predict_kernel<<<grid_blocks, kLaneThreads, 0, ks>>>(lane_blocks, kind, g, dev.start, rig, m, sc, u.data, f.data, scratch,
+                                                             two_step_now, dev.tile);
   dev.record(Device::kPredicted, ks);
   dev.force_clean = false;  // until this step's spreading is complete
   if (!selective_clear) {   // never with the split (ks is the fluid's stream here)
     fluid_->clear_force();
     f = fluid_->force();
   }
-  rig_overlap_kernel<<<lane_blocks, kLaneThreads, 0, ks>>>(kind, g, m, n, scratch, selective_clear ? f.data : nullptr, dev.tile);
+  rig_overlap_kernel<<<grid_blocks, kLaneThreads, 0, ks>>>(lane_blocks, kind, g, m, n, scratch, selective_clear ? f.data : nullptr,
+                                                           dev.tile);
   dev.record(Device::kOverlapped, ks);
   const unsigned seq = ++dev.seq;
   rig_attach_kernel<<<attach_blocks, kRigThreads, 0, ks>>>(dev.start, rig, m, sc, attach_partial, dev.mapped_device, dev.tickets.p,
@@ -1008,7 +1061,10 @@ bool Ibm::exchange_device_rig() {
   diagnostics_["coupled_solve_ms"] = 1e3 * std::chrono::duration<double>(t_solved - t_solve).count();
 
   dev.record(Device::kSolved, ks);
-  rig_force_kernel<<<lane_blocks, kLaneThreads, 0, ks>>>(kind, g, dev.end, rig, m, sc, f.data, scratch, dev.tile);
+  if (dev.bounded)
+    rig_force_kernel_bounded<<<grid_blocks, kLaneThreads, 0, ks>>>(lane_blocks, kind, g, dev.end, rig, m, sc, f.data, scratch, dev.tile);
+  else
+    rig_force_kernel<<<grid_blocks, kLaneThreads, 0, ks>>>(lane_blocks, kind, g, dev.end, rig, m, sc, f.data, scratch, dev.tile);
   dev.record(Device::kForced, ks);
   check(cudaGetLastError(), "launch");
   if (split_now) {  // the box's cells (fluid.step()) after the forcing

@@ -141,8 +141,25 @@ TEST(Gpu, DeviceMarkersMatchPerMarkerAndHostPaths) {
     const ScopedEnv spread("RHEO_IBM_SPREAD", "atomic"), order("RHEO_IBM_SORT", "0"), wait("RHEO_IBM_WAIT", "sync");
     atomic = run_fish(Backend::Cuda, true, steps);
   }
+  FishRun looped;
+  {
+    // The lane kernels on 40 blocks looping over their virtual blocks, register-bounded (benchmark
+    // switches): the same work per virtual block, spreading order apart.
+    const ScopedEnv grid("RHEO_IBM_GRID", "40"), bounds("RHEO_IBM_BOUNDS", "1");
+    looped = run_fish(Backend::Cuda, true, steps);
+  }
   EXPECT_TRUE(rig.rig_active) << "the fish should take the markers-on-device path";
   EXPECT_TRUE(atomic.rig_active);
+  {
+    const double dq = (rig.q - looped.q).cwiseAbs().maxCoeff(), dv = (rig.v - looped.v).cwiseAbs().maxCoeff();
+    const double v_scale = std::max(0.05, rig.v.cwiseAbs().maxCoeff());
+    std::printf("device markers, 40 looping blocks + bounded kernels vs default after %d steps: |dq| %.3g, |dv| %.3g (v scale %.3g), "
+                "force x %.6g vs %.6g\n",
+                steps, dq, dv, v_scale, looped.diagnostics.at("force_x"), rig.diagnostics.at("force_x"));
+    EXPECT_LT(dq, 1e-4);
+    EXPECT_LT(dv, 1e-4 * v_scale);
+    EXPECT_NEAR(looped.diagnostics.at("overlap_min"), rig.diagnostics.at("overlap_min"), 1e-5 * rig.diagnostics.at("overlap_min"));
+  }
   {
     // Block-tile spreading in Morton order, polled sums (default) against one atomic per stencil
     // cell in the body's marker order, stream synchronisation (session 3): the same sums in
@@ -292,6 +309,8 @@ struct CostVariant {
   const char* sort;    // RHEO_IBM_SORT
   const char* wait;    // RHEO_IBM_WAIT
   const char* split;   // RHEO_IBM_SPLIT
+  const char* bounds = nullptr;  // RHEO_IBM_BOUNDS
+  const char* grid = nullptr;    // RHEO_IBM_GRID
 };
 
 struct CostScene {
@@ -326,11 +345,17 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
       {"markers on the device, block tiles, Morton order, polled flag, no split (session 4's default)", true, nullptr, nullptr, nullptr, "0"},
       {"markers on the device, tiles, Morton, polled flag, split step, coupling stream at normal priority", true, nullptr, nullptr, nullptr,
        "normal"},
+      {"markers on the device, tiles, Morton, polled flag, split step, register-bounded prediction and forcing", true, nullptr, nullptr,
+       nullptr, nullptr, "1"},
+      {"markers on the device, tiles, Morton, polled flag, split step, lane kernels on 132 blocks", true, nullptr, nullptr, nullptr, nullptr,
+       nullptr, "132"},
+      {"markers on the device, tiles, Morton, polled flag, split step, lane kernels on 264 blocks", true, nullptr, nullptr, nullptr, nullptr,
+       nullptr, "264"},
       {"markers on the device, tiles, Morton, polled flag, split step (default)", true, nullptr, nullptr, nullptr, nullptr}};
   using clock = std::chrono::steady_clock;
   for (const CostVariant& var : variants) {
     const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort), wait("RHEO_IBM_WAIT", var.wait),
-        split("RHEO_IBM_SPLIT", var.split);
+        split("RHEO_IBM_SPLIT", var.split), bounds("RHEO_IBM_BOUNDS", var.bounds), grid("RHEO_IBM_GRID", var.grid);
     const bool splits = var.split == nullptr || std::string(var.split) != "0";
     {
       auto c = cost_scene(var.device_markers);
