@@ -81,6 +81,21 @@ inline SwimCase papers_grid_swim_case(double frequency) {
   return c;
 }
 
+// Per-joint PD gains for the built-in fish on the 2 cm grid (README, session 5): kp_j = I_j w_n^2
+// with I_j the moment of inertia of everything behind joint j about it (body + lateral added mass,
+// the slender-body sum scaled by the 2.9x the 2 cm grid measures in heave) and w_n twice the 3 Hz
+// beat, so every joint is driven well below its own resonance. With one kp = 1 for all joints the
+// front joints' natural frequencies (1.7, 2.6 Hz) lie at or below the beat and they do not track.
+inline std::vector<double> papers_grid_joint_gains() { return {29.0, 12.8, 4.8, 1.37}; }
+
+// papers_grid_swim_case with the per-joint gains (kp 1 times papers_grid_joint_gains()).
+inline SwimCase papers_grid_per_joint_pd_case(double frequency) {
+  SwimCase c = papers_grid_swim_case(frequency);
+  c.kp = 1.0;
+  c.kp_scale = papers_grid_joint_gains();
+  return c;
+}
+
 inline SwimResult swim_case(const SwimCase& c) {
   Scene s;
   std::vector<std::pair<std::string, Value>> fluid = {{"cells", c.cells}, {"dx", c.dx}, {"dt", c.dt}, {"viscosity", 1e-4}, {"max_speed", 0.6}};

@@ -513,3 +513,40 @@ TEST(GpuExperiment, DISABLED_SwimVariants) {
   }
   std::printf("variants done: %.1f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - all_start).count());
 }
+
+// The per-joint PD (papers_grid_per_joint_pd_case: gains from each joint's inertia, README
+// session 5) on the paper's grid, 12 s, last 2 s. Run A (H100, 168a8ac) measured 0.116 / 0.257
+// BL/s at 2 / 3 Hz (the 2 s before: 0.117 / 0.249), joints 0-2 within 12% of their commanded
+// stroke; kp 1 for all joints gave 0.176 / 0.162 with joint 2 at 0.27 of its stroke at 3 Hz.
+// Asserted: the joints track (0.8-1.25 of the commanded peak-to-peak for joints 0-2; joint 3 sits
+// near its 1.04 rad stop in every variant, so it is reported only), 3 Hz faster than 2 Hz (the
+// acceptance's order), 3 Hz inside 0.2-2 BL/s (measured 0.257: the bound has 22% margin), steady
+// (the two windows within 10%). Not asserted, not met on this grid: 2 Hz in the band, St 0.2-1.
+TEST(Gpu, SwimmingPapersGridPerJointPd) {
+  SKIP_WITHOUT_GPU();
+  SwimResult r[2];
+  for (int k = 0; k < 2; ++k) {
+    SwimCase c = papers_grid_per_joint_pd_case(k == 0 ? 2.0 : 3.0);
+    c.backend = Backend::Cuda;
+    c.threads = omp_get_max_threads();
+    r[k] = swim_case(c);
+  }
+  for (int k = 0; k < 2; ++k) {
+    std::printf("per-joint PD, paper's grid on lbm_cuda, %d Hz: %.3f BL/s (before %.3f), tail %.4f m, St %.2f, yaw pp %.3f rad, joints",
+                k + 2, r[k].speed_bl, r[k].speed_previous_bl, r[k].tail_pp, r[k].strouhal, r[k].heading_pp);
+    for (std::size_t j = 0; j < r[k].joint_pp.size(); ++j) std::printf(" %.3f/%.3f", r[k].joint_pp[j], r[k].joint_target_pp[j]);
+    std::printf("\n");
+  }
+  for (const SwimResult& x : r) {
+    ASSERT_TRUE(x.finite);
+    ASSERT_EQ(x.joint_pp.size(), 4u);
+    for (std::size_t j = 0; j < 3; ++j) {
+      EXPECT_GT(x.joint_pp[j] / x.joint_target_pp[j], 0.8) << "joint " << j;
+      EXPECT_LT(x.joint_pp[j] / x.joint_target_pp[j], 1.25) << "joint " << j;
+    }
+    EXPECT_NEAR(x.speed_previous_bl / x.speed_bl, 1.0, 0.1);
+  }
+  EXPECT_GT(r[1].speed_bl, r[0].speed_bl);
+  EXPECT_GT(r[1].speed_bl, 0.2);
+  EXPECT_LT(r[1].speed_bl, 2.0);
+}
