@@ -135,3 +135,40 @@ TEST(Swimming, ExperimentKeysParse) {
                }),
                std::invalid_argument);
 }
+
+// The per-joint PD (gains from each joint's inertia, papers_grid_joint_gains(); README session 5)
+// tracks the gait where one kp = 1 for all joints does not: coarse box, hat2, 3 s (a transient:
+// cases compared at equal time), means over the last 1 s. Measured (2-core CPU): per-joint PD,
+// joints 0-2 at 1.00 / 0.99 / 1.07 of their commanded stroke at 2 Hz, 1.07 / 1.08 / 1.11 at 3 Hz (joint 3 on its
+// stop: 1.12 in every case),
+// 0.054 / 0.108 BL/s; kp 1 at 3 Hz: joint 2 at 0.27, joint 0 at 2.1 (on its stop), 0.068 BL/s.
+// Bounds: tracking within 0.8-1.25 (the run's largest error is 11%); kp 1's joint 2 below 0.5 (so
+// the test tells the two PDs apart); the per-joint PD 1.25x faster at 3 Hz than at 2 Hz (measured
+// 2.0x; kp 1: 1.01x). The speed band itself is the paper-grid tests' (label long / gpu).
+TEST(SwimmingValidation, PerJointPdTracksTheGaitCoarse) {
+  auto coarse = [](double f, bool per_joint) {
+    SwimCase c;
+    c.frequency = f;
+    c.coupler = {{"kernel", std::string("hat2")}};
+    if (per_joint) c.kp_scale = papers_grid_joint_gains();
+    return swim_case(c);
+  };
+  const SwimResult slow = coarse(2.0, true), fast = coarse(3.0, true), kp1 = coarse(3.0, false);
+  for (const SwimResult* r : {&slow, &fast, &kp1}) {
+    ASSERT_TRUE(r->finite);
+    ASSERT_EQ(r->joint_pp.size(), 4u);
+  }
+  std::printf("coarse, 3 s: per-joint PD %.3f / %.3f BL/s at 2 / 3 Hz; kp 1 at 3 Hz %.3f BL/s\n", slow.speed_bl, fast.speed_bl,
+              kp1.speed_bl);
+  for (std::size_t j = 0; j < 4; ++j)
+    std::printf("  joint %zu achieved / commanded: per-joint %.2f (2 Hz) %.2f (3 Hz), kp 1 %.2f (3 Hz)\n", j,
+                slow.joint_pp[j] / slow.joint_target_pp[j], fast.joint_pp[j] / fast.joint_target_pp[j],
+                kp1.joint_pp[j] / kp1.joint_target_pp[j]);
+  for (const SwimResult* r : {&slow, &fast})
+    for (std::size_t j = 0; j < 3; ++j) {
+      EXPECT_GT(r->joint_pp[j] / r->joint_target_pp[j], 0.8) << "joint " << j;
+      EXPECT_LT(r->joint_pp[j] / r->joint_target_pp[j], 1.25) << "joint " << j;
+    }
+  EXPECT_LT(kp1.joint_pp[2] / kp1.joint_target_pp[2], 0.5);
+  EXPECT_GT(fast.speed_bl, 1.25 * slow.speed_bl);
+}
