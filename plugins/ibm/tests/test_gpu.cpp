@@ -341,16 +341,14 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
   SKIP_WITHOUT_GPU();
   // Session 3's and 4's other variants (per-marker path, atomics) are in PERFORMANCE.md; this
   // compares session 4's default with the split step (session 5's default).
+  // Session 5 run B (H200): the coupler's stream at normal priority waits for the fluid's blocks
+  // (89.8% against 31.3% at high priority): not measured again (RHEO_IBM_SPLIT=normal).
   const CostVariant variants[] = {
       {"markers on the device, block tiles, Morton order, polled flag, no split (session 4's default)", true, nullptr, nullptr, nullptr, "0"},
-      {"markers on the device, tiles, Morton, polled flag, split step, coupling stream at normal priority", true, nullptr, nullptr, nullptr,
-       "normal"},
       {"markers on the device, tiles, Morton, polled flag, split step, register-bounded prediction and forcing", true, nullptr, nullptr,
        nullptr, nullptr, "1"},
       {"markers on the device, tiles, Morton, polled flag, split step, lane kernels on 132 blocks", true, nullptr, nullptr, nullptr, nullptr,
        nullptr, "132"},
-      {"markers on the device, tiles, Morton, polled flag, split step, lane kernels on 264 blocks", true, nullptr, nullptr, nullptr, nullptr,
-       nullptr, "264"},
       {"markers on the device, tiles, Morton, polled flag, split step (default)", true, nullptr, nullptr, nullptr, nullptr}};
   using clock = std::chrono::steady_clock;
   for (const CostVariant& var : variants) {
