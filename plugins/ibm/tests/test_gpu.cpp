@@ -349,6 +349,8 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
        nullptr, nullptr, "1"},
       {"markers on the device, tiles, Morton, polled flag, split step, lane kernels on 132 blocks", true, nullptr, nullptr, nullptr, nullptr,
        nullptr, "132"},
+      {"markers on the device, tiles, Morton, polled flag, split step, lane kernels on 264 blocks", true, nullptr, nullptr, nullptr, nullptr,
+       nullptr, "264"},
       {"markers on the device, tiles, Morton, polled flag, split step (default)", true, nullptr, nullptr, nullptr, nullptr}};
   using clock = std::chrono::steady_clock;
   for (const CostVariant& var : variants) {
