@@ -12,9 +12,11 @@ namespace rheo::lbm_cuda {
 // Register budgets of the step kernel (__maxnreg__; ptxas -v in the build log). A lower budget
 // keeps more warps resident (65536 registers per multiprocessor: 64 -> 32 warps at block 256, 80
 // -> 24, 128 -> 16), which the FP16 kernels need to keep enough bytes in flight; too
-// low a budget spills. The interior form (almost every cell) is what the budget is for: the
-// boundary forms are __noinline__ functions (step_impl.cuh) whose spills touch only the rim.
-// 48 and 56 were slower everywhere in the session-4 H100 sweep (FP16 at 48: 0.80 of 72's speed).
+// low a budget spills. The interior form (almost every cell) is what the budget is for: it is
+// spill-free from 64 registers up (session 5, with and without the force field); the boundary
+// forms (__noinline__ functions, or inline in the WarpVoteInline mapping) may spill at a low
+// budget, which touches only the rim. 48 and 56 were slower everywhere in the session-4 H100
+// sweep (FP16 at 48: 0.80 of 72's speed).
 inline constexpr unsigned kSweepRegisters[] = {64, 72, 80, 96, 128};
 
 
@@ -25,26 +27,28 @@ struct LaunchShape {
 
 // The default launch shape and thread mapping per (velocity set, storage, force field): what the
 // plugin uses, and the only budgets and mappings a build without RHEO_CUDA_REGISTER_SWEEP
-// compiles. From the H100 sweep of session 4 (PERFORMANCE.md, "## lbm_cuda", run 2, commit
-// 34b66fa): the fastest (block, budget, mapping) of the case at 256^3; with the force field the
-// force + fields case of the paper's grid (the coupled configuration training runs) decides.
-// MLUPS there: FP32 15,839 (WarpVote 128/80); FP32 + force + fields, paper grid, 12,992 (WarpVote
-// 128/96; 14,134 at 256^3 with force); FP16 25,313 (RowAligned 128/72); FP16 + force + fields,
-// paper grid, 18,783 (RowAligned 128/96); D3Q27 FP32 10,330 (WarpVote 128/128). D3Q27 FP16 was not
-// in that sweep: WarpVote 128/128 gave 11,323, the packed rim-separate mapping of run 1 16,595
-// at 128/128, so RowAligned (aligned, rim separate). D3Q27 with force uses the entry without (no
-// bench case). Selection is this table alone: no run-time tuning.
+// compiles. From the sweep of session 5 (PERFORMANCE.md, "## lbm_cuda", run B, commit 3b19ff4;
+// that run got an H200, so its MLUPS rank the shapes but are not the H100's): per case the
+// fastest (block, budget, mapping); with the force field the force + fields case of the paper's
+// grid (the coupled configuration training runs) decides. H200 MLUPS: FP32 256^3 WarpVoteInline
+// 128/80 21,059 (128/72..128 within 0.4%; WarpVote 128/80 20,031, RowAligned best 19,951); paper
+// grid 19,728 (WarpVote 18,616); FP32 + force + fields, paper grid, WarpVoteInline 128/80 16,299
+// (RowAligned best 15,554; 256^3 with force: RowAligned 128/96 18,908, WarpVoteInline 128/80
+// 18,461); FP16 256^3 RowAligned 128/64 30,053 (72: 28,489; the warp votes <= 25,651), paper
+// 26,273; FP16 + force + fields, paper grid, RowAligned 128/80 20,113 (72 spills with the force:
+// 19,970). D3Q27 was not in that sweep: session 4's entries (FP32 WarpVote 128/128 10,330 on the
+// H100; FP16 RowAligned, the rim in separate threads, 128/128). D3Q27 with force uses the entry
+// without (no bench case). Selection is this table alone: no run-time tuning.
 constexpr LaunchShape default_launch_shape(int q, bool fp16, bool force) {
   if (q == 27) return LaunchShape{128, 128};
-  if (fp16) return force ? LaunchShape{128, 96} : LaunchShape{128, 72};
-  return force ? LaunchShape{128, 96} : LaunchShape{128, 80};
+  if (fp16) return force ? LaunchShape{128, 80} : LaunchShape{128, 64};
+  return LaunchShape{128, 80};
 }
 constexpr StepMapping default_step_mapping(int q, bool fp16, bool force) {
-  (void)q;
   (void)force;
-  return fp16 ? StepMapping::RowAligned : StepMapping::WarpVote;
+  if (fp16) return StepMapping::RowAligned;
+  return q == 27 ? StepMapping::WarpVote : StepMapping::WarpVoteInline;
 }
-
 #ifdef RHEO_CUDA_REGISTER_SWEEP
 inline constexpr bool kRegisterSweepBuilt = true;
 #else
