@@ -7,6 +7,7 @@
 #include <rheo_tasks/gait.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <array>
 #include <cstdio>
 #include <cstdlib>
@@ -93,6 +94,18 @@ inline SwimCase papers_grid_per_joint_pd_case(double frequency) {
   SwimCase c = papers_grid_swim_case(frequency);
   c.kp = 1.0;
   c.kp_scale = papers_grid_joint_gains();
+  return c;
+}
+
+// The resolution study's case (README, session 5): papers_grid_swim_case in a 4 x 1 x 0.6 m tank at
+// spacing dx (m), the step scaled with dx (acoustic scaling: the lattice speeds stay the paper
+// grid's) and the sponge kept 16 cm thick, at water's viscosity (the LES carrying the rest).
+inline SwimCase resolution_swim_case(double frequency, double dx) {
+  SwimCase c = papers_grid_swim_case(frequency);
+  c.dx = dx;
+  c.dt = 0.004 * dx / 0.02;
+  c.cells = {std::int64_t(std::lround(4.0 / dx)), std::int64_t(std::lround(1.0 / dx)), std::int64_t(std::lround(0.6 / dx))};
+  c.fluid_extra = {{"viscosity", 1e-6}, {"sponge_cells", std::int64_t(std::lround(0.16 / dx))}};
   return c;
 }
 

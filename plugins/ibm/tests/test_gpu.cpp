@@ -550,3 +550,31 @@ TEST(Gpu, SwimmingPapersGridPerJointPd) {
   EXPECT_GT(r[1].speed_bl, 0.2);
   EXPECT_LT(r[1].speed_bl, 2.0);
 }
+
+// The resolution study as a test (README session 5): the kp-1 fish at 2 Hz and water's viscosity
+// in a 4 x 1 x 0.6 m tank at dx 2, 1 and 0.5 cm (resolution_swim_case), 12 s, last 2 s. Run B
+// (H200) measured at 1 / 0.5 cm: 0.352 / 0.411 BL/s, St 1.36 / 1.10 (the paper grid at 2 cm: 0.221,
+// St 2.48). Asserted: St falls and the speed rises at each halving of dx (the differences were
+// 1.1 and 0.26 in St, far above the run-to-run rounding of a few 1e-3); St at 0.5 cm below 0.6x its
+// 2 cm value (measured 0.44x); the 0.5 cm speed inside 0.2-2 BL/s. Not asserted: St <= 1 (1.10).
+TEST(Gpu, SwimmingConvergesWithResolution) {
+  SKIP_WITHOUT_GPU();
+  const double dxs[3] = {0.02, 0.01, 0.005};
+  SwimResult r[3];
+  for (int k = 0; k < 3; ++k) {
+    SwimCase c = resolution_swim_case(2.0, dxs[k]);
+    c.backend = Backend::Cuda;
+    c.threads = omp_get_max_threads();
+    r[k] = swim_case(c);
+    std::printf("resolution study, 2 Hz, water, dx %.3f m: %.3f BL/s (before %.3f), tail %.4f m, St %.2f, yaw pp %.3f rad\n", dxs[k],
+                r[k].speed_bl, r[k].speed_previous_bl, r[k].tail_pp, r[k].strouhal, r[k].heading_pp);
+    ASSERT_TRUE(r[k].finite);
+  }
+  for (int k = 1; k < 3; ++k) {
+    EXPECT_LT(r[k].strouhal, r[k - 1].strouhal) << "dx " << dxs[k];
+    EXPECT_GT(r[k].speed_bl, r[k - 1].speed_bl) << "dx " << dxs[k];
+  }
+  EXPECT_LT(r[2].strouhal, 0.6 * r[0].strouhal);
+  EXPECT_GT(r[2].speed_bl, 0.2);
+  EXPECT_LT(r[2].speed_bl, 2.0);
+}
