@@ -6,6 +6,8 @@
 
 #include <rheo_tasks/gait.hpp>
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <array>
@@ -95,6 +97,29 @@ inline SwimCase papers_grid_per_joint_pd_case(double frequency) {
   c.kp = 1.0;
   c.kp_scale = papers_grid_joint_gains();
   return c;
+}
+
+// Prints and checks the per-joint PD pair at 2 Hz (r[0]) and 3 Hz (r[1]) on the paper's grid (the
+// bounds and their margins: Gpu.SwimmingPapersGridPerJointPd, test_gpu.cpp); `where` names the run.
+inline void expect_per_joint_pd_tracks_and_orders(const SwimResult (&r)[2], const char* where) {
+  for (int k = 0; k < 2; ++k) {
+    std::printf("per-joint PD, paper's grid %s, %d Hz: %.3f BL/s (before %.3f), tail %.4f m, St %.2f, yaw pp %.3f rad, joints",
+                where, k + 2, r[k].speed_bl, r[k].speed_previous_bl, r[k].tail_pp, r[k].strouhal, r[k].heading_pp);
+    for (std::size_t j = 0; j < r[k].joint_pp.size(); ++j) std::printf(" %.3f/%.3f", r[k].joint_pp[j], r[k].joint_target_pp[j]);
+    std::printf("\n");
+  }
+  for (const SwimResult& x : r) {
+    ASSERT_TRUE(x.finite);
+    ASSERT_EQ(x.joint_pp.size(), 4u);
+    for (std::size_t j = 0; j < 3; ++j) {
+      EXPECT_GT(x.joint_pp[j] / x.joint_target_pp[j], 0.8) << "joint " << j;
+      EXPECT_LT(x.joint_pp[j] / x.joint_target_pp[j], 1.25) << "joint " << j;
+    }
+    EXPECT_NEAR(x.speed_previous_bl / x.speed_bl, 1.0, 0.1);
+  }
+  EXPECT_GT(r[1].speed_bl, r[0].speed_bl);
+  EXPECT_GT(r[1].speed_bl, 0.2);
+  EXPECT_LT(r[1].speed_bl, 2.0);
 }
 
 // The resolution study's case (README, session 5): papers_grid_swim_case in a 4 x 1 x 0.6 m tank at

@@ -531,24 +531,7 @@ TEST(Gpu, SwimmingPapersGridPerJointPd) {
     c.threads = omp_get_max_threads();
     r[k] = swim_case(c);
   }
-  for (int k = 0; k < 2; ++k) {
-    std::printf("per-joint PD, paper's grid on lbm_cuda, %d Hz: %.3f BL/s (before %.3f), tail %.4f m, St %.2f, yaw pp %.3f rad, joints",
-                k + 2, r[k].speed_bl, r[k].speed_previous_bl, r[k].tail_pp, r[k].strouhal, r[k].heading_pp);
-    for (std::size_t j = 0; j < r[k].joint_pp.size(); ++j) std::printf(" %.3f/%.3f", r[k].joint_pp[j], r[k].joint_target_pp[j]);
-    std::printf("\n");
-  }
-  for (const SwimResult& x : r) {
-    ASSERT_TRUE(x.finite);
-    ASSERT_EQ(x.joint_pp.size(), 4u);
-    for (std::size_t j = 0; j < 3; ++j) {
-      EXPECT_GT(x.joint_pp[j] / x.joint_target_pp[j], 0.8) << "joint " << j;
-      EXPECT_LT(x.joint_pp[j] / x.joint_target_pp[j], 1.25) << "joint " << j;
-    }
-    EXPECT_NEAR(x.speed_previous_bl / x.speed_bl, 1.0, 0.1);
-  }
-  EXPECT_GT(r[1].speed_bl, r[0].speed_bl);
-  EXPECT_GT(r[1].speed_bl, 0.2);
-  EXPECT_LT(r[1].speed_bl, 2.0);
+  expect_per_joint_pd_tracks_and_orders(r, "on lbm_cuda");
 }
 
 // The resolution study as a test (README session 5): the kp-1 fish at 2 Hz and water's viscosity

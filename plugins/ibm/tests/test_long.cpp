@@ -124,24 +124,7 @@ TEST(Long, SwimmingPapersGridHat2) {
 TEST(Long, SwimmingPapersGridPerJointPd) {
   SwimResult r[2];
   for (int k = 0; k < 2; ++k) r[k] = swim_case(papers_grid_per_joint_pd_case(k == 0 ? 2.0 : 3.0));
-  for (int k = 0; k < 2; ++k) {
-    std::printf("per-joint PD, paper's grid CPU, %d Hz: %.3f BL/s (before %.3f), tail %.4f m, St %.2f, yaw pp %.3f rad, joints",
-                k + 2, r[k].speed_bl, r[k].speed_previous_bl, r[k].tail_pp, r[k].strouhal, r[k].heading_pp);
-    for (std::size_t j = 0; j < r[k].joint_pp.size(); ++j) std::printf(" %.3f/%.3f", r[k].joint_pp[j], r[k].joint_target_pp[j]);
-    std::printf("\n");
-  }
-  for (const SwimResult& x : r) {
-    ASSERT_TRUE(x.finite);
-    ASSERT_EQ(x.joint_pp.size(), 4u);
-    for (std::size_t j = 0; j < 3; ++j) {
-      EXPECT_GT(x.joint_pp[j] / x.joint_target_pp[j], 0.8) << "joint " << j;
-      EXPECT_LT(x.joint_pp[j] / x.joint_target_pp[j], 1.25) << "joint " << j;
-    }
-    EXPECT_NEAR(x.speed_previous_bl / x.speed_bl, 1.0, 0.1);
-  }
-  EXPECT_GT(r[1].speed_bl, r[0].speed_bl);
-  EXPECT_GT(r[1].speed_bl, 0.2);
-  EXPECT_LT(r[1].speed_bl, 2.0);
+  expect_per_joint_pd_tracks_and_orders(r, "CPU");
 }
 
 // Hand experiments (README "Why the fish did not swim"): every SWIM_<KEY> of the environment, the
