@@ -17,6 +17,11 @@ set_target_properties(rheo_fish_body_core PROPERTIES POSITION_INDEPENDENT_CODE O
 
 rheo_add_plugin(fish_body SOURCES src/plugin.cpp LIBRARIES rheo_fish_body_core)
 
+# Host cost of the body's solves (what a GPU coupler waits for between its kernels).
+add_executable(fish_body_bench bench/fish_body_bench.cpp)
+target_link_libraries(fish_body_bench PRIVATE rheo_fish_body_core)
+target_compile_options(fish_body_bench PRIVATE ${RHEO_WARNINGS})
+
 if(BUILD_TESTING OR NOT DEFINED BUILD_TESTING)
   add_executable(rheo_fish_body_tests
     tests/test_dynamics.cpp tests/test_geometry.cpp tests/test_sampling.cpp tests/test_bodies.cpp

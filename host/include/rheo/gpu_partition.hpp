@@ -1,9 +1,14 @@
-// RHEO_GPU_PARTITION=<N>: an experiment switch for the CUDA plugins (lbm_cuda and the ibm
-// coupler's split step). Unset or empty: nothing here is called and every plugin keeps its own
-// streams. Set: the GPU's SMs are split with CUDA green contexts into a group of about N SMs
-// (rounded up to what cuDevSmResourceSplitByCount allows: on compute capability 9.0 a multiple of
-// 8, at least 8) for the coupler's stream and the remaining SMs for the fluid's stream, so that the
-// coupler's small kernels no longer queue behind the fluid's resident blocks.
+// RHEO_GPU_PARTITION: how the CUDA plugins (lbm_cuda and the ibm coupler's split step) share the
+// GPU's SMs while a coupler works beside the fluid's step. CUDA green contexts split the SMs into
+// a group for the coupler's stream and the remainder for the fluid's outside half of the split
+// step (lbm_cuda: RHEO_GPU_PARTITION_SCOPE), so that the coupler's small kernels no longer queue
+// behind the fluid's resident blocks (docs/PERFORMANCE.md ## coupling: 37-47% -> 22-24% on the H100).
+//   unset or empty  automatic: kAutoShare of the SMs for the coupler where green contexts work
+//                   (40 of an H100's 132), no partition where they do not (old driver, other GPU)
+//   0               no partition: every plugin keeps its own streams on the whole GPU
+//   N > 0           a group of about N SMs; failures are errors
+// Group sizes are rounded up to what cuDevSmResourceSplitByCount allows (compute capability 9.0:
+// a multiple of 8, at least 8). Steps without a coupler never use the partition.
 //
 // Header-only and CUDA-only (include it from plugin sources built with the CUDA toolkit). Both
 // plugins are shared libraries linked to the static CUDA runtime and must load on machines without
@@ -30,7 +35,9 @@
 #include <cudaTypedefs.h>
 #include <cuda_runtime.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <map>
@@ -43,21 +50,23 @@ enum class Role { Coupler = 0, Fluid = 1 };
 
 inline const char* role_name(Role r) { return r == Role::Coupler ? "coupler" : "fluid"; }
 
-// The requested SM count of the coupler's group: 0 when RHEO_GPU_PARTITION is unset or empty.
-// Throws rheo::Error for anything else than a positive integer.
+// The coupler's share of the SMs when RHEO_GPU_PARTITION is unset (the best of 16..64 SMs of 132
+// measured on the H100, docs/PERFORMANCE.md ## coupling, session 7 and 10).
+inline constexpr double kAutoShare = 0.30;
+
+// RHEO_GPU_PARTITION as a number: -1 unset or empty (automatic), 0 off, N > 0 the coupler's SM
+// count. Throws rheo::Error for anything else.
 inline int requested_sms() {
   const char* v = std::getenv("RHEO_GPU_PARTITION");
-  if (!v || !*v) return 0;
+  if (!v || !*v) return -1;
   char* end = nullptr;
   errno = 0;
   const long n = std::strtol(v, &end, 10);
-  if (errno != 0 || end == v || *end != '\0' || n <= 0 || n > 100000)
+  if (errno != 0 || end == v || *end != '\0' || n < 0 || n > 100000)
     throw Error(std::string("RHEO_GPU_PARTITION=") + v +
-                ": expected the coupler's SM count as a positive integer (e.g. 16), or unset for no partition");
+                ": expected the coupler's SM count (e.g. 40), 0 for no partition, or unset for the automatic one");
   return int(n);
 }
-
-inline bool enabled() { return requested_sms() > 0; }
 
 namespace detail {
 
@@ -126,17 +135,19 @@ inline std::string result_name(CUresult r) {
   return "CUresult " + std::to_string(int(r));
 }
 
+inline std::string setting(int sms) {
+  return sms > 0 ? "RHEO_GPU_PARTITION=" + std::to_string(sms) : std::string("RHEO_GPU_PARTITION (automatic)");
+}
+
 // Throws rheo::Error naming the switch, the call and its CUresult.
 inline void check(CUresult r, const char* call, int sms, const std::string& what = {}) {
   if (r == CUDA_SUCCESS) return;
-  throw Error("RHEO_GPU_PARTITION=" + std::to_string(sms) + ": " + call + " failed: " + result_name(r) +
-              (what.empty() ? std::string() : " (" + what + ")"));
+  throw Error(setting(sms) + ": " + call + " failed: " + result_name(r) + (what.empty() ? std::string() : " (" + what + ")"));
 }
 
 inline void check_rt(cudaError_t e, const char* call, int sms) {
   if (e == cudaSuccess) return;
-  throw Error("RHEO_GPU_PARTITION=" + std::to_string(sms) + ": " + call + " failed: " + cudaGetErrorName(e) + ": " +
-              cudaGetErrorString(e));
+  throw Error(setting(sms) + ": " + call + " failed: " + cudaGetErrorName(e) + ": " + cudaGetErrorString(e));
 }
 
 }  // namespace detail
@@ -220,19 +231,61 @@ inline CUcontext context(Role role, int sms) {
     p.green[r] = green;
     p.context[r] = ctx;
     p.context_sms[r] = got.sm.smCount;
-    std::printf("RHEO_GPU_PARTITION=%d: %s green context on %u SMs (coupler group %u, fluid remainder %u, device %u SMs; "
+    std::printf("%s: %s green context on %u SMs (coupler group %u, fluid remainder %u, device %u SMs; "
                 "minimum partition %u, alignment %u)\n",
-                sms, role_name(role), got.sm.smCount, p.sms[0], p.sms[1], p.device_sms, p.min_partition, p.alignment);
+                detail::setting(requested_sms() > 0 ? sms : -1).c_str(), role_name(role), got.sm.smCount, p.sms[0], p.sms[1],
+                p.device_sms, p.min_partition, p.alignment);
     std::fflush(stdout);
   }
   return p.context[r];
 }
 
+// The coupler's SM count on the current device: RHEO_GPU_PARTITION's N, or (unset) kAutoShare of
+// the SMs rounded up to the driver's alignment and minimum; 0 with RHEO_GPU_PARTITION=0.
+inline int coupler_sms() {
+  const int requested = requested_sms();
+  if (requested >= 0) return requested;
+  int device = 0;
+  detail::check_rt(cudaGetDevice(&device), "cudaGetDevice", -1);
+  detail::check_rt(cudaFree(nullptr), "cudaFree(nullptr) (primary context initialisation)", -1);
+  const detail::Driver& d = detail::driver();
+  CUdevice dev = 0;
+  detail::check(d.deviceGet(&dev, device), "cuDeviceGet", -1);
+  CUdevResource all{};
+  detail::check(d.deviceGetDevResource(dev, &all, CU_DEV_RESOURCE_TYPE_SM), "cuDeviceGetDevResource", -1);
+  const unsigned align = std::max(1u, all.sm.smCoscheduledAlignment);
+  const unsigned wanted = unsigned(std::ceil(kAutoShare * double(all.sm.smCount)));
+  return int(std::max(all.sm.minSmPartitionSize, (wanted + align - 1) / align * align));
+}
+
+// Whether the coupler and the fluid's outside half run on a partition: RHEO_GPU_PARTITION=N
+// always (its failures are errors), unset where both green contexts can be made (tried once per
+// process; any failure turns it off), 0 never.
+inline bool enabled() {
+  const int requested = requested_sms();
+  if (requested != -1) return requested > 0;
+  static std::mutex m;
+  static int automatic = -1;  // -1 not tried, 0 unavailable, 1 made
+  std::lock_guard<std::mutex> lock(m);
+  if (automatic < 0) {
+    try {
+      const int sms = coupler_sms();
+      context(Role::Coupler, sms);
+      context(Role::Fluid, sms);
+      automatic = 1;
+    } catch (const Error&) {
+      automatic = 0;  // an old driver, a GPU without green contexts, too few SMs: the whole GPU for both
+    }
+  }
+  return automatic == 1;
+}
+
 // A stream of `role`'s green context (non-blocking, the given priority; lower numbers are higher
-// priorities, clamped to the device's range). RHEO_GPU_PARTITION must be set (enabled()).
+// priorities, clamped to the device's range). Only where enabled().
 inline cudaStream_t stream(Role role, int priority) {
-  const int sms = requested_sms();
-  if (sms <= 0) throw Error("RHEO_GPU_PARTITION is not set: rheo::gpu_partition::stream() is for the partition only");
+  if (!enabled())
+    throw Error("rheo::gpu_partition::stream(): no GPU partition (RHEO_GPU_PARTITION=0, or green contexts unavailable)");
+  const int sms = coupler_sms();
   context(role, sms);
   const Partition& p = partition(sms);
   CUstream s = nullptr;
@@ -249,8 +302,8 @@ class StreamContext {
   explicit StreamContext(cudaStream_t stream) {
     const detail::Driver& d = detail::driver();
     CUcontext ctx = nullptr;
-    detail::check(d.streamGetCtx(reinterpret_cast<CUstream>(stream), &ctx), "cuStreamGetCtx", requested_sms());
-    detail::check(d.ctxPushCurrent(ctx), "cuCtxPushCurrent", requested_sms());
+    detail::check(d.streamGetCtx(reinterpret_cast<CUstream>(stream), &ctx), "cuStreamGetCtx", -1);
+    detail::check(d.ctxPushCurrent(ctx), "cuCtxPushCurrent", -1);
   }
   ~StreamContext() {
     CUcontext popped = nullptr;
@@ -266,7 +319,7 @@ class StreamContext {
 inline cudaEvent_t create_event(cudaStream_t stream, unsigned flags) {
   const StreamContext scope(stream);
   CUevent e = nullptr;
-  detail::check(detail::driver().eventCreate(&e, flags), "cuEventCreate", requested_sms(), "an event in the stream's context");
+  detail::check(detail::driver().eventCreate(&e, flags), "cuEventCreate", -1, "an event in the stream's context");
   return reinterpret_cast<cudaEvent_t>(e);
 }
 

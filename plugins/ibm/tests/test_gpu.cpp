@@ -347,17 +347,18 @@ TEST(Gpu, SplitStepIsBitwiseThePlainStep) {
 // it asserts only that the fish took the markers-on-device path.
 namespace {
 struct CostVariant {
-  const char* name;
-  bool device_markers;
-  const char* spread;  // RHEO_IBM_SPREAD (null: default)
-  const char* sort;    // RHEO_IBM_SORT
-  const char* wait;    // RHEO_IBM_WAIT
-  const char* split;   // RHEO_IBM_SPLIT
+  const char* name = nullptr;
+  bool device_markers = false;
+  const char* spread = nullptr;  // RHEO_IBM_SPREAD (null: default)
+  const char* sort = nullptr;    // RHEO_IBM_SORT
+  const char* wait = nullptr;    // RHEO_IBM_WAIT
+  const char* split = nullptr;   // RHEO_IBM_SPLIT
   const char* bounds = nullptr;  // RHEO_IBM_BOUNDS
   const char* grid = nullptr;    // RHEO_IBM_GRID
   const char* lanes = nullptr;   // RHEO_IBM_LANES (16: session 5's lane kernels)
   const char* share = nullptr;   // RHEO_IBM_SHARE (1: plane kernels with the shared box accumulators)
   const char* partition = nullptr;  // RHEO_GPU_PARTITION (N: the coupler on a green context of ~N SMs, the fluid on the rest)
+  const char* scope = nullptr;      // RHEO_GPU_PARTITION_SCOPE (all: every fluid step on the fluid's SMs; default: the outside half)
 };
 
 struct CostScene {
@@ -390,37 +391,58 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
   // kernels, 264 looping blocks, normal priority) are in PERFORMANCE.md; this compares session 5's
   // default (split step, 16-lane kernels) with session 6's plane kernels (4 lanes per marker,
   // stored stencils, the overlap in the attached-fluid reduction, marker-ordered shared tiles),
-  // with and without the split, on 132 looping blocks, with the shared box accumulators (session 6's
-  // default) and with session 4's per-cell tiles (session 7's default).
+  // with and without the split, with the shared box accumulators (session 6's default) and with
+  // session 4's per-cell tiles (session 7's default), without an SM partition and with the
+  // partition of rheo/gpu_partition.hpp (automatic: session 10's default; N SMs; scope all).
+  // Designated fields: the environment switches each variant sets (unset: the default).
   const CostVariant variants[] = {
-      {"plane kernels, no split (the coupling chain alone, on the fluid's stream)", true, nullptr, nullptr, nullptr, "0"},
-      {"session 5's lane kernels (16 lanes per marker), split step (session 5's default)", true, nullptr, nullptr, nullptr, nullptr, nullptr,
-       nullptr, "16"},
-      {"plane kernels, split step, on 132 looping blocks", true, nullptr, nullptr, nullptr, nullptr, nullptr, "132"},
-      {"plane kernels, split step, shared box accumulators (RHEO_IBM_SHARE=1, session 6's default)", true, nullptr, nullptr, nullptr,
-       nullptr, nullptr, nullptr, nullptr, "1"},
-      {"plane kernels, split step, per-cell tiles (session 7's default)", true, nullptr, nullptr, nullptr, nullptr},
-      // Experiment (rheo/gpu_partition.hpp): the SMs split between the coupler's stream and the fluid's.
-      {"plane kernels, split step, RHEO_GPU_PARTITION=16 (coupler on 16 SMs, fluid on the rest)", true, nullptr, nullptr, nullptr, nullptr,
-       nullptr, nullptr, nullptr, nullptr, "16"},
-      {"plane kernels, split step, RHEO_GPU_PARTITION=24 (coupler on 24 SMs, fluid on the rest)", true, nullptr, nullptr, nullptr, nullptr,
-       nullptr, nullptr, nullptr, nullptr, "24"},
-      {"plane kernels, split step, RHEO_GPU_PARTITION=32 (coupler on 32 SMs, fluid on the rest)", true, nullptr, nullptr, nullptr, nullptr,
-       nullptr, nullptr, nullptr, nullptr, "32"},
-      {"plane kernels, split step, RHEO_GPU_PARTITION=40 (coupler on 40 SMs, fluid on the rest)", true, nullptr, nullptr, nullptr, nullptr,
-       nullptr, nullptr, nullptr, nullptr, "40"},
-      {"plane kernels, split step, RHEO_GPU_PARTITION=48 (coupler on 48 SMs, fluid on the rest)", true, nullptr, nullptr, nullptr, nullptr,
-       nullptr, nullptr, nullptr, nullptr, "48"},
-      {"plane kernels, split step, RHEO_GPU_PARTITION=64 (coupler on 64 SMs, fluid on the rest)", true, nullptr, nullptr, nullptr, nullptr,
-       nullptr, nullptr, nullptr, nullptr, "64"}};
+      {.name = "plane kernels, no split (the coupling chain alone, on the fluid's stream)", .device_markers = true, .split = "0"},
+      {.name = "session 5's lane kernels (16 lanes per marker), split step (session 5's default)", .device_markers = true, .lanes = "16",
+       .partition = "0"},
+      {.name = "plane kernels, split step, shared box accumulators (RHEO_IBM_SHARE=1, session 6's default)", .device_markers = true,
+       .share = "1", .partition = "0"},
+      {.name = "plane kernels, split step, per-cell tiles, no partition (session 7's default)", .device_markers = true,
+       .partition = "0"},
+      {.name = "default (session 10): per-cell tiles, the automatic SM partition (RHEO_GPU_PARTITION unset)", .device_markers = true},
+      // Experiment (rheo/gpu_partition.hpp): the SMs split between the coupler's stream and the fluid's,
+      // the fluid's SMs for the outside half only (default scope) or for every step (scope all).
+      {.name = "plane kernels, split step, RHEO_GPU_PARTITION=24 (coupler on 24 SMs, outside half on the rest)", .device_markers = true,
+       .partition = "24"},
+      {.name = "plane kernels, split step, RHEO_GPU_PARTITION=32 (coupler on 32 SMs, outside half on the rest)", .device_markers = true,
+       .partition = "32"},
+      {.name = "plane kernels, split step, RHEO_GPU_PARTITION=40 (coupler on 40 SMs, outside half on the rest)", .device_markers = true,
+       .partition = "40"},
+      {.name = "plane kernels, split step, RHEO_GPU_PARTITION=48 (coupler on 48 SMs, outside half on the rest)", .device_markers = true,
+       .partition = "48"},
+      {.name = "plane kernels, split step, RHEO_GPU_PARTITION=32, scope all (every fluid step on the rest)", .device_markers = true,
+       .partition = "32", .scope = "all"},
+      {.name = "plane kernels, split step, RHEO_GPU_PARTITION=40, scope all (every fluid step on the rest)", .device_markers = true,
+       .partition = "40", .scope = "all"}};
+  // COST_VARIANTS (a comma-separated list of indices into the table above): only those.
+  std::vector<bool> chosen(std::size(variants), true);
+  if (const char* only = std::getenv("COST_VARIANTS")) {
+    chosen.assign(std::size(variants), false);
+    for (const char* p = only; *p;) {
+      char* end = nullptr;
+      const long k = std::strtol(p, &end, 10);
+      ASSERT_NE(end, p) << "COST_VARIANTS=" << only << ": expected indices separated by commas";
+      ASSERT_TRUE(k >= 0 && k < long(std::size(variants))) << "COST_VARIANTS: no variant " << k;
+      chosen[std::size_t(k)] = true;
+      p = *end == ',' ? end + 1 : end;
+    }
+  }
   using clock = std::chrono::steady_clock;
-  // A partitioned fluid runs its steps on fewer SMs, so its own "fluid step alone" is slower: the
-  // issue's ratio is against the fluid step on the whole GPU (the first variant's, no partition).
+  // With RHEO_GPU_PARTITION_SCOPE=all the fluid runs every step on fewer SMs, so its own "fluid step
+  // alone" is slower: the issue's ratio is against the fluid step on the whole GPU (the other
+  // variants' fluid step alone: the default scope partitions only the coupled outside half).
   double whole_gpu_fluid = 0;
-  for (const CostVariant& var : variants) {
+  for (std::size_t k = 0; k < std::size(variants); ++k) {
+    if (!chosen[k]) continue;
+    const CostVariant& var = variants[k];
     const ScopedEnv spread("RHEO_IBM_SPREAD", var.spread), order("RHEO_IBM_SORT", var.sort), wait("RHEO_IBM_WAIT", var.wait),
         split("RHEO_IBM_SPLIT", var.split), bounds("RHEO_IBM_BOUNDS", var.bounds), grid("RHEO_IBM_GRID", var.grid),
-        lanes("RHEO_IBM_LANES", var.lanes), share("RHEO_IBM_SHARE", var.share), partition("RHEO_GPU_PARTITION", var.partition);
+        lanes("RHEO_IBM_LANES", var.lanes), share("RHEO_IBM_SHARE", var.share), partition("RHEO_GPU_PARTITION", var.partition),
+        scope("RHEO_GPU_PARTITION_SCOPE", var.scope);
     const bool splits = var.split == nullptr || std::string(var.split) != "0";
     {
       auto c = cost_scene(var.device_markers);
@@ -474,8 +496,9 @@ TEST(Gpu, CouplingCostAtPapersResolution) {
       const double full = std::chrono::duration<double>(t1 - t0).count() / n, alone = std::chrono::duration<double>(t2 - t1).count() / n;
       std::printf("per step, unsynchronised, %s: coupled step %.4f ms, fluid step alone %.4f ms: coupling + body add %.1f%%\n", var.name,
                   1e3 * full, 1e3 * alone, 100 * (full - alone) / alone);
-      if (!var.partition) whole_gpu_fluid = whole_gpu_fluid > 0 ? std::min(whole_gpu_fluid, alone) : alone;
-      if (var.partition && whole_gpu_fluid > 0)
+      // The fluid step alone runs on the whole GPU unless the partition's scope is every step.
+      if (!var.scope) whole_gpu_fluid = whole_gpu_fluid > 0 ? std::min(whole_gpu_fluid, alone) : alone;
+      if (var.scope && whole_gpu_fluid > 0)
         std::printf("per step, unsynchronised, %s: coupled step %.4f ms against the fluid step alone on the whole GPU %.4f ms: "
                     "coupling + body + partition add %.1f%% (the issue's measure)\n",
                     var.name, 1e3 * full, 1e3 * whole_gpu_fluid, 100 * (full - whole_gpu_fluid) / whole_gpu_fluid);

@@ -37,6 +37,11 @@ struct Case {
   Overrides overrides;  // on top of the shared schema's defaults (regularized + Smagorinsky)
   bool force = false;   // hand out and fill the force field (the coupled configuration)
   bool fields = false;  // a consumer of velocity(): every step writes density and velocity
+  // A coupler's split step without the coupler (the fluid's share of ibm's coupled step): 1 = each
+  // step as step_outside(box) + step(), box of 2200 cells at the grid's centre (the paper fish's
+  // ~2175); 2 = the same with the coupler's two cross-stream waits (an empty high-priority stream
+  // waits for the fluid's last step, the box's pass waits for it).
+  int split = 0;
 };
 
 // --mapping value meaning "the plugin's default mapping" (no set_step_mapping call).
@@ -55,6 +60,8 @@ std::vector<Case> all_cases() {
   const std::pair<std::string, Value> reg{"collision", std::string("regularized")};
   // Plain BGK without LES at a viscosity it is stable at: FluidX3D's SRT figures are for this.
   const Overrides bgk{{"collision", std::string("bgk")}, {"les", std::string("none")}, {"viscosity", 1e-3}};
+  Overrides bgk_fp16 = bgk;
+  bgk_fp16.push_back(fp16);
   // "les": the shared schema's default model (BGK + Smagorinsky, absorbing layer at open faces).
   return {
       {"d3q19_fp32_les_256", big, {}, false, false},
@@ -71,6 +78,9 @@ std::vector<Case> all_cases() {
       {"d3q27_fp32_les_paper", paper, {q27}, false, false},
       {"d3q19_fp32_les_force_fields_256", big, {}, true, true},
       {"d3q27_fp16_les_256", big, {q27, fp16}, false, false},
+      {"d3q19_fp16_bgk_256", big, bgk_fp16, false, false},  // FluidX3D's FP16S figure is plain SRT
+      {"d3q19_fp32_les_force_fields_paper_split", paper, {}, true, true, 1},
+      {"d3q19_fp32_les_force_fields_paper_split_events", paper, {}, true, true, 2},
   };
 }
 
@@ -103,12 +113,47 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
     RHEO_CUDA_CHECK(cudaMemcpy(view.data, F.data(), F.size() * sizeof(float), cudaMemcpyHostToDevice));
   }
   if (c.fields) (void)fluid.velocity();
+  cudaStream_t side = nullptr;
+  cudaEvent_t ready = nullptr, done = nullptr;
+  if (c.split == 2) {
+    int least = 0, greatest = 0;
+    RHEO_CUDA_CHECK(cudaDeviceGetStreamPriorityRange(&least, &greatest));
+    RHEO_CUDA_CHECK(cudaStreamCreateWithPriority(&side, cudaStreamNonBlocking, greatest));
+    RHEO_CUDA_CHECK(cudaEventCreateWithFlags(&ready, cudaEventDisableTiming));
+    RHEO_CUDA_CHECK(cudaEventCreateWithFlags(&done, cudaEventDisableTiming));
+  }
+  const auto fluid_stream = static_cast<cudaStream_t>(fluid.stream());
+  const std::int64_t* g = c.cells.data();
+  rheo::CellBox box;  // 22 x 10 x 10 cells at the centre
+  for (int a = 0; a < 3; ++a) {
+    const int half = a == 0 ? 11 : 5;
+    box.lo[a] = int(g[a] / 2) - half;
+    box.hi[a] = int(g[a] / 2) + half;
+  }
+  const auto step = [&] {
+    if (c.split == 0) return fluid.step();
+    if (side) {
+      RHEO_CUDA_CHECK(cudaEventRecord(ready, fluid_stream));
+      RHEO_CUDA_CHECK(cudaStreamWaitEvent(side, ready, 0));
+    }
+    if (!fluid.step_outside(box)) throw rheo::Error("step_outside refused the split");
+    if (side) {
+      RHEO_CUDA_CHECK(cudaEventRecord(done, side));
+      RHEO_CUDA_CHECK(cudaStreamWaitEvent(fluid_stream, done, 0));
+    }
+    fluid.step();
+  };
   const int warmup = 20;
-  for (int s = 0; s < warmup; ++s) fluid.step();
+  for (int s = 0; s < warmup; ++s) step();
   fluid.synchronize();
   const auto t0 = std::chrono::steady_clock::now();
-  for (int s = 0; s < steps; ++s) fluid.step();
+  for (int s = 0; s < steps; ++s) step();
   fluid.synchronize();
+  if (side) {
+    RHEO_CUDA_CHECK(cudaStreamDestroy(side));
+    RHEO_CUDA_CHECK(cudaEventDestroy(ready));
+    RHEO_CUDA_CHECK(cudaEventDestroy(done));
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fluid.check_health();
   used = fluid.launch_shape();

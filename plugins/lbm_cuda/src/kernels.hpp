@@ -25,6 +25,7 @@ struct LaunchShape {
   unsigned block = 256;         // threads per block (one cell per thread), a multiple of 32
   unsigned max_registers = 64;  // one of kSweepRegisters; block * max_registers <= 65536
   unsigned planes = 0;          // ZColumns mapping: planes per thread (0: column_planes_for())
+  bool programmatic = true;     // plane mappings: programmatic dependent launch (step_impl.cuh; RHEO_CUDA_PDL=0: off)
 };
 
 // ZColumns: planes per thread, the most of 8, 4, 2 whose launch fills its last wave of blocks to

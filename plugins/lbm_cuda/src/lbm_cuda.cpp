@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <type_traits>
 #include <vector>
@@ -39,6 +40,25 @@ void dispatch(const lbm::LbmParams& p, float* f32, __half* f16, Fn&& fn) {
     if (q27) fn(lbm::D3Q27{}, f32);
     else fn(lbm::D3Q19{}, f32);
   }
+}
+
+// RHEO_GPU_PARTITION_SCOPE (with RHEO_GPU_PARTITION set): which launches the fluid's SMs take.
+enum class PartitionScope { Outside, All };
+PartitionScope partition_scope() {
+  const char* v = std::getenv("RHEO_GPU_PARTITION_SCOPE");
+  if (!v || !*v || std::strcmp(v, "outside") == 0) return PartitionScope::Outside;
+  if (std::strcmp(v, "all") == 0) return PartitionScope::All;
+  throw Error(std::string("RHEO_GPU_PARTITION_SCOPE=") + v +
+              ": expected 'outside' (the split step's outside half on the fluid's SMs, the default) or 'all' (every step)");
+}
+
+// RHEO_CUDA_PDL: 1 or unset, step kernels by programmatic dependent launch; 0, plain launches
+// (for comparison).
+bool programmatic_launch() {
+  const char* v = std::getenv("RHEO_CUDA_PDL");
+  if (!v || !*v || std::strcmp(v, "1") == 0) return true;
+  if (std::strcmp(v, "0") == 0) return false;
+  throw Error(std::string("RHEO_CUDA_PDL=") + v + ": expected 1 (programmatic dependent launch, the default) or 0 (plain launches)");
 }
 
 }  // namespace
@@ -79,12 +99,16 @@ LbmCuda::LbmCuda(const Config& config, const Context& context) : log_(context.lo
 
   // RHEO_GPU_PARTITION=<N> (experiment, read here: each fluid made picks it up): the fluid's
   // stream in a green context of the SMs the coupler's group leaves (rheo/gpu_partition.hpp).
-  if (gpu_partition::enabled()) {
+  // Scope "outside" (default): only the outside half of a split step runs there (while a
+  // coupler works on its own SMs; step_outside() makes the stream on first use); every other
+  // launch keeps the whole GPU. "all": every launch.
+  if (partition_scope() == PartitionScope::All && gpu_partition::enabled()) {
     stream_ = gpu_partition::stream(gpu_partition::Role::Fluid, 0);
     partitioned_ = true;
   } else {
     RHEO_CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
   }
+  programmatic_ = programmatic_launch();
   if (params_.precision == lbm::Precision::FP16) f16_.resize(cells * std::size_t(params_.q()));
   else f32_.resize(cells * std::size_t(params_.q()));
   force_.resize(3 * cells);
@@ -98,10 +122,14 @@ LbmCuda::LbmCuda(const Config& config, const Context& context) : log_(context.lo
 }
 
 LbmCuda::~LbmCuda() {
-  if (stream_) {
-    cudaStreamSynchronize(stream_);  // errors here mean a dead context; nothing left to report them to
-    cudaStreamDestroy(stream_);
-  }
+  // Errors here mean a dead context; nothing is left to report them to.
+  for (cudaStream_t s : {outside_stream_, stream_})
+    if (s) {
+      cudaStreamSynchronize(s);
+      cudaStreamDestroy(s);
+    }
+  for (cudaEvent_t e : {outside_begin_, outside_end_})
+    if (e) cudaEventDestroy(e);
 }
 
 template <class S>
@@ -194,7 +222,7 @@ void LbmCuda::step() {
       a.region = region_;
       a.region_pass = true;
     }
-    launch_step<VS, S>(a, v, launch_shape(), stream_);
+    launch_step<VS, S>(a, v, split_shape(second_half), stream_);
   });
   ++steps_;
   fields_current_ = fields_every_step_;
@@ -211,6 +239,11 @@ bool LbmCuda::step_outside(const CellBox& box) {
     r.hi[a] = std::clamp(box.hi[a], 0, n[a]);
   }
   if (step_region_cells(r) == 0) r = StepRegion{};  // nothing inside: this launch takes every cell
+  if (!partitioned_ && !outside_stream_ && partition_scope() == PartitionScope::Outside && gpu_partition::enabled()) {
+    outside_stream_ = gpu_partition::stream(gpu_partition::Role::Fluid, 0);
+    RHEO_CUDA_CHECK(cudaEventCreateWithFlags(&outside_begin_, cudaEventDisableTiming));
+    outside_end_ = gpu_partition::create_event(outside_stream_, cudaEventDisableTiming);
+  }
   StepVariant v;
   v.collision = params_.collision;
   v.les = params_.les;
@@ -221,7 +254,13 @@ bool LbmCuda::step_outside(const CellBox& box) {
     using S = std::remove_pointer_t<decltype(f)>;
     StepArgs<S> a = args(f);
     a.region = r;  // skipped by the step kernel
-    launch_step<VS, S>(a, v, launch_shape(), stream_);
+    if (!outside_stream_) return launch_step<VS, S>(a, v, split_shape(true), stream_);
+    // The partition's fluid SMs, in stream_'s order: after its last launch, before its next.
+    RHEO_CUDA_CHECK(cudaEventRecord(outside_begin_, stream_));
+    RHEO_CUDA_CHECK(cudaStreamWaitEvent(outside_stream_, outside_begin_, 0));
+    launch_step<VS, S>(a, v, split_shape(true), outside_stream_);
+    RHEO_CUDA_CHECK(cudaEventRecord(outside_end_, outside_stream_));
+    RHEO_CUDA_CHECK(cudaStreamWaitEvent(stream_, outside_end_, 0));
   });
   region_ = r;
   outside_done_ = true;
@@ -329,8 +368,19 @@ StepMapping LbmCuda::step_mapping() const {
 }
 
 LaunchShape LbmCuda::launch_shape() const {
-  if (shape_set_) return shape_;
-  return default_launch_shape(params_.q(), params_.precision == lbm::Precision::FP16, force_used_);
+  LaunchShape shape = shape_set_ ? shape_
+                                 : default_launch_shape(params_.q(), params_.precision == lbm::Precision::FP16, force_used_);
+  shape.programmatic = programmatic_;
+  return shape;
+}
+
+LaunchShape LbmCuda::split_shape(bool split) const {
+  LaunchShape shape = launch_shape();
+  // A split step's halves by plain launches: beside a coupler's kernels the next half's early
+  // resident blocks cost more than the launch gap they save (H100, session 10: the coupled step
+  // +10 points of the fluid step without the SM partition, +1 with it).
+  if (split) shape.programmatic = false;
+  return shape;
 }
 
 void LbmCuda::set_launch_shape(unsigned threads, unsigned max_registers, unsigned planes) {

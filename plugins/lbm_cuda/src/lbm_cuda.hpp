@@ -65,6 +65,7 @@ class LbmCuda final : public FluidSolver {
   template <class S>
   StepArgs<S> args(S* f) const;
   void ensure_fields();
+  LaunchShape split_shape(bool split) const;  // launch_shape(), for a half of a split step if `split`
   void upload_inflow();
 
   lbm::LbmParams params_;
@@ -78,7 +79,12 @@ class LbmCuda final : public FluidSolver {
   std::string device_name_;
 
   cudaStream_t stream_ = nullptr;
-  bool partitioned_ = false;  // stream_ is a green context's (RHEO_GPU_PARTITION)
+  bool partitioned_ = false;  // stream_ is a green context's (RHEO_GPU_PARTITION_SCOPE=all)
+  // RHEO_GPU_PARTITION (scope "outside", the default): step_outside() runs on this green stream
+  // of the fluid's SMs, ordered after and before stream_ by the two events; all else on stream_.
+  cudaStream_t outside_stream_ = nullptr;
+  cudaEvent_t outside_begin_ = nullptr, outside_end_ = nullptr;
+  bool programmatic_ = true;  // step kernels by programmatic dependent launch (RHEO_CUDA_PDL=0: plain launches)
   DeviceBuffer<float> f32_;     // populations, FP32 storage
   DeviceBuffer<__half> f16_;    // populations, FP16 storage
   DeviceBuffer<float> force_;   // 3 * cells
