@@ -370,7 +370,10 @@ std::unique_ptr<CostScene> cost_scene(bool device_markers) {
   const int threads = omp_get_max_threads();
   c->s.fluid = make_fluid({{"cells", std::vector<std::int64_t>{200, 200, 50}}, {"dx", 0.02}, {"dt", 0.004}, {"viscosity", 1e-4}, {"max_speed", 0.6}},
                           threads, Backend::Cuda);
-  auto fish = std::make_unique<fish::FishBody>(rheo::test::make_config(fish::fish_body_schema(), "body", {}), Context{});
+  // COST_MARKERS: the fish's marker count (default 10000, the paper's), to see what scales with it.
+  std::map<std::string, Value> body;
+  if (const char* m = std::getenv("COST_MARKERS")) body["markers"] = std::int64_t(std::atoll(m));
+  auto fish = std::make_unique<fish::FishBody>(rheo::test::make_config(fish::fish_body_schema(), "body", body), Context{});
   c->body = fish.get();
   c->s.bodies.push_back(std::move(fish));
   c->s.coupler = make_coupler({}, threads);

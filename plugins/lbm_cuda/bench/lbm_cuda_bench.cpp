@@ -62,6 +62,15 @@ std::vector<Case> all_cases() {
   const Overrides bgk{{"collision", std::string("bgk")}, {"les", std::string("none")}, {"viscosity", 1e-3}};
   Overrides bgk_fp16 = bgk;
   bgk_fp16.push_back(fp16);
+  // A periodic box (FluidX3D's benchmark setup: no open faces, so no absorbing layer and no
+  // outflow rule; the wrap still takes the general forms on the six faces' cells).
+  Overrides periodic;
+  for (const char* face : {"boundary_x_min", "boundary_x_max", "boundary_y_min", "boundary_y_max", "boundary_z_min", "boundary_z_max"})
+    periodic.push_back({face, std::string("periodic")});
+  const auto with = [](Overrides a, const Overrides& b) {
+    a.insert(a.end(), b.begin(), b.end());
+    return a;
+  };
   // "les": the shared schema's default model (BGK + Smagorinsky, absorbing layer at open faces).
   return {
       {"d3q19_fp32_les_256", big, {}, false, false},
@@ -79,6 +88,14 @@ std::vector<Case> all_cases() {
       {"d3q19_fp32_les_force_fields_256", big, {}, true, true},
       {"d3q27_fp16_les_256", big, {q27, fp16}, false, false},
       {"d3q19_fp16_bgk_256", big, bgk_fp16, false, false},  // FluidX3D's FP16S figure is plain SRT
+      {"d3q19_fp32_les_periodic_256", big, periodic, false, false},
+      {"d3q19_fp32_bgk_periodic_256", big, with(bgk, periodic), false, false},
+      {"d3q19_fp16_les_periodic_256", big, with({fp16}, periodic), false, false},
+      {"d3q19_fp16_bgk_periodic_256", big, with(bgk_fp16, periodic), false, false},
+      {"d3q19_fp32_les_force_periodic_256", big, periodic, true, false},
+      // Open faces without the absorbing layer: what of the open box's cost is the layer's.
+      {"d3q19_fp32_les_nosponge_256", big, {{"sponge_cells", std::int64_t(0)}}, false, false},
+      {"d3q19_fp16_les_nosponge_256", big, {fp16, {"sponge_cells", std::int64_t(0)}}, false, false},
       {"d3q19_fp32_les_force_fields_paper_split", paper, {}, true, true, 1},
       {"d3q19_fp32_les_force_fields_paper_split_events", paper, {}, true, true, 2},
   };
