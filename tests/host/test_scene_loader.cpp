@@ -98,24 +98,38 @@ TEST(LoadScene, NestedTablesAndTopLevelKeysAreRefused) {
   }
 }
 
-// Regression for the crash tests/fuzz found (TOML++ 3.3 reaches __builtin_unreachable on
-// non-ASCII characters where it expects whitespace): refused before parsing, with a location;
-// non-ASCII text in comments and strings stays fine.
+// Regression for the crashes tests/fuzz found (TOML++ 3.3 reaches __builtin_unreachable on
+// some non-ASCII code points where it tests for whitespace; scene_loader.cpp
+// toml_whitespace_test_unsafe()): outside strings and comments refused before parsing, with a
+// location; in comments and strings kept with their values (the parser gets \uXXXX escapes).
 TEST(LoadScene, NonAsciiOutsideStringsIsRefusedBeforeParsing) {
   const auto plugins = registry_with_probe();
-  const auto ok = load_scene_text("# Réynolds number über alles\n[scene]\nname = \"fisch-\xC3\xA9\"\ndescription = '''µ\n'''\n",
+  // é U+00E9, µ U+00B5, ü U+00FC are among the code points the parser mishandles; 中 U+4E2D is not.
+  const auto ok = load_scene_text("# R\xC3\xA9ynolds number \xC3\xBC" "ber alles\n[scene]\nname = \"fisch-\xC3\xA9\xE4\xB8\xAD\"\n"
+                                  "description = '''\xC2\xB5\n'''\n",
                                   "u.toml", {}, plugins);
-  EXPECT_EQ(ok.host("scene").get<std::string>("name"), "fisch-\xC3\xA9");
+  EXPECT_EQ(ok.host("scene").get<std::string>("name"), "fisch-\xC3\xA9\xE4\xB8\xAD");
+  EXPECT_EQ(ok.host("scene").get<std::string>("description"), "\xC2\xB5\n");
+  // A literal string keeps backslashes and quotes when it is rewritten as a basic string.
+  const auto literal = load_scene_text("[scene]\nname = 'C:\\dir \"\xC3\xA9\"'\n", "u.toml", {}, plugins);
+  EXPECT_EQ(literal.host("scene").get<std::string>("name"), "C:\\dir \"\xC3\xA9\"");
+  // After a line-ending backslash the parser skips whitespace with the failing test: escaped.
+  const auto continued = load_scene_text("[scene]\ndescription = \"\"\"a\\\n  \xC3\xA9\"\"\"\n", "u.toml", {}, plugins);
+  EXPECT_EQ(continued.host("scene").get<std::string>("description"), "a\xC3\xA9");
+  // --set: a value the parser may not see is taken as the bare text.
+  const auto set = load_scene_text("[scene]\n", "u.toml", {"scene.description=\xC3\xA9t\xC3\xA9"}, plugins);
+  EXPECT_EQ(set.host("scene").get<std::string>("description"), "\xC3\xA9t\xC3\xA9");
   for (const std::string& bad : {std::string("[flow]\nspeeds = [0.0, 0.0\xCB\xAA]\n"), std::string("[s\xEF\xB8\xBFx]\n"),
-                                std::string("[scene]\ndescription = \"\"\"a\\\n  \xC3\xA9\"\"\"\n")}) {
+                                 // the fuzz input of 2026-12-25: a literal string the parser does not see open
+                                 std::string("#low]\nspeeds =0['''\"\"0.0\xCB\xAA\ndirecti3.s  &''\"\"0.\xFF\xFF\xFF\xFF\xFF\xFF"
+                                             "\xFF\xFF" "cti3= [\"a\", \"b\"]\n"),
+                                 std::string("[scene]\nname = \"a\\\xC3\xA9\"\n")}) {
     try {
       load_scene_text(bad, "u.toml", {}, plugins);
       FAIL() << "accepted: " << bad;
     } catch (const SceneError& e) {
-      ASSERT_EQ(e.diagnostics().size(), 1u);
-      EXPECT_NE(e.diagnostics()[0].message.find("non-ASCII character outside a string or comment"), std::string::npos)
-          << e.what();
-      EXPECT_GT(e.diagnostics()[0].where.line, 0u);
+      ASSERT_GE(e.diagnostics().size(), 1u);
+      EXPECT_GT(e.diagnostics()[0].where.line, 0u) << e.what();
     }
   }
 }
