@@ -97,11 +97,11 @@ LbmCuda::LbmCuda(const Config& config, const Context& context) : log_(context.lo
                              device_name_ + "' has " + gib(double(free_bytes)) + " free");
 
 
-  // RHEO_GPU_PARTITION=<N> (experiment, read here: each fluid made picks it up): the fluid's
-  // stream in a green context of the SMs the coupler's group leaves (rheo/gpu_partition.hpp).
-  // Scope "outside" (default): only the outside half of a split step runs there (while a
-  // coupler works on its own SMs; step_outside() makes the stream on first use); every other
-  // launch keeps the whole GPU. "all": every launch.
+  // The GPU partition (rheo/gpu_partition.hpp; each fluid made reads the switches): a stream in
+  // a green context of the SMs the coupler's group leaves. Scope "outside" (default): only the
+  // outside half of a split step runs there, while a coupler works on its own SMs (step_outside()
+  // makes the stream at the first split); every other launch keeps the whole GPU. "all": every
+  // launch.
   if (partition_scope() == PartitionScope::All && gpu_partition::enabled()) {
     stream_ = gpu_partition::stream(gpu_partition::Role::Fluid, 0);
     partitioned_ = true;
@@ -239,10 +239,13 @@ bool LbmCuda::step_outside(const CellBox& box) {
     r.hi[a] = std::clamp(box.hi[a], 0, n[a]);
   }
   if (step_region_cells(r) == 0) r = StepRegion{};  // nothing inside: this launch takes every cell
-  if (!partitioned_ && !outside_stream_ && partition_scope() == PartitionScope::Outside && gpu_partition::enabled()) {
-    outside_stream_ = gpu_partition::stream(gpu_partition::Role::Fluid, 0);
-    RHEO_CUDA_CHECK(cudaEventCreateWithFlags(&outside_begin_, cudaEventDisableTiming));
-    outside_end_ = gpu_partition::create_event(outside_stream_, cudaEventDisableTiming);
+  if (!outside_partition_tried_) {  // once per fluid: the partition is made or known unavailable
+    outside_partition_tried_ = true;
+    if (!partitioned_ && partition_scope() == PartitionScope::Outside && gpu_partition::enabled()) {
+      outside_stream_ = gpu_partition::stream(gpu_partition::Role::Fluid, 0);
+      RHEO_CUDA_CHECK(cudaEventCreateWithFlags(&outside_begin_, cudaEventDisableTiming));
+      outside_end_ = gpu_partition::create_event(outside_stream_, cudaEventDisableTiming);
+    }
   }
   StepVariant v;
   v.collision = params_.collision;

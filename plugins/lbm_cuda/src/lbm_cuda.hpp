@@ -84,6 +84,7 @@ class LbmCuda final : public FluidSolver {
   // of the fluid's SMs, ordered after and before stream_ by the two events; all else on stream_.
   cudaStream_t outside_stream_ = nullptr;
   cudaEvent_t outside_begin_ = nullptr, outside_end_ = nullptr;
+  bool outside_partition_tried_ = false;  // step_outside() asked for the partition once
   bool programmatic_ = true;  // step kernels by programmatic dependent launch (RHEO_CUDA_PDL=0: plain launches)
   DeviceBuffer<float> f32_;     // populations, FP32 storage
   DeviceBuffer<__half> f16_;    // populations, FP16 storage
