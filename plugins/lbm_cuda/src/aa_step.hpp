@@ -190,16 +190,15 @@ RHEO_HD RHEO_LBM_INLINE void outflow_values(const lbm::BoxBoundary& box, int x, 
 }
 
 // ---------------------------------------------------------------------------------------------
-// The step of one cell, in two forms that compute bit-identical results:
+// The step of one cell, in three forms that compute bit-identical results:
 //  * update_cell_interior(): the cell and all its Q neighbours lie inside the box (no face rule,
 //    no wrap). Addresses are the cell index -/+ a per-direction constant (c_x + nx (c_y + ny c_z),
 //    32-bit), no source kinds, no ghost; the absorbing layer only where a cheap distance test says
 //    it is non-zero. This is what almost every cell of a large box runs.
 //  * update_cell_general(): any cell; the face rule of each direction follows from six per-axis
-//    links (cell_links()), the same precedence as stream_source(). Its YZ_INTERIOR form is for
-//    cells whose y and z neighbours all exist without wrapping (the x-edge cells of interior rows:
-//    a quarter of all warps of a 256-cell row): the y and z links are then constants and only x
-//    is resolved per cell.
+//    links (cell_links()), the same precedence as stream_source().
+//  * update_cell_x_edge(): cells whose y and z neighbours all exist without wrapping (the x-edge
+//    cells of interior rows): the interior form with the x faces' rules patched in.
 // The GPU kernel picks the interior form for a whole warp when all its 32 cells are interior (one
 // vote, no divergence); the host loop of the tests picks it per cell (is_interior()). Both must
 // agree with the pull step of lattice.hpp bit for bit, which tests/test_aa_pattern.cpp checks.
@@ -251,11 +250,12 @@ RHEO_HD RHEO_LBM_INLINE unsigned scatter_offset(int i, unsigned n, unsigned nx, 
   return PULL ? unsigned(i) * n + neighbour : unsigned(i) * n;
 }
 
-// Fills StepArgs' interior base pointers from f, cells and box (call after setting those). A box
-// without interior cells keeps them null (no interior form runs; the offsets assume n >= 3 nxy).
+// Fills StepArgs' interior base pointers from f, cells and box (call after setting those), which
+// the interior and the x-edge forms use. A box with fewer than 3 cells along y or z keeps them
+// null (neither form runs there; the offsets assume n >= 3 nxy).
 template <class VS, class S>
 void set_interior_bases(StepArgs<S>& a) {
-  if (a.box.n[0] < 3 || a.box.n[1] < 3 || a.box.n[2] < 3) return;
+  if (a.box.n[1] < 3 || a.box.n[2] < 3) return;  // no cell with all y and z neighbours
   const unsigned n = a.cells, nx = unsigned(a.box.n[0]), nxy = nx * unsigned(a.box.n[1]);
   for (int i = 0; i < VS::Q; ++i) {
     a.pull_gather[i] = a.f + gather_offset<VS, true>(i, n, nx, nxy);
@@ -452,6 +452,9 @@ RHEO_HD RHEO_LBM_INLINE int source_rank(const CellLinks& l, int i) {
 constexpr int kRankCell = 0, kRankOutflow = 1, kRankInlet = 2;
 
 // The update of any cell. PULL: the state is in layout O (an even number of steps done), else N.
+// YZ_INTERIOR: the caller knows the y and z neighbours exist (is_yz_interior()): their links are
+// constants (cell_links()), only x is resolved per cell. (update_cell_x_edge() is the leaner form
+// for such cells; this one stays for the kernel where it measured faster, kernels.hpp.)
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, bool YZ_INTERIOR = false>
 RHEO_HD RHEO_LBM_INLINE void update_cell_general(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
   constexpr int Q = VS::Q;
@@ -524,6 +527,98 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_general(const StepArgs<S>& a, unsigned 
   }
 }
 
+// The update of a cell whose y and z neighbours all exist without wrapping (is_yz_interior()),
+// at any x: the interior form with the x faces' rules patched in per direction, for the x-edge
+// cells of interior rows (in the warp-vote mappings the warps at each row's ends, a quarter of all
+// warps on 256-wide rows, run it for all 32 cells). Only x can cross a face and the face kinds are
+// uniform, so a direction costs a select or two over the interior form instead of the general
+// form's per-axis links (ncu, H100: the general form's version of this ran 891 warp instructions
+// in a periodic box and ~1,125 with open faces against the interior form's 542). Values as
+// update_cell_general() (tests/test_aa_pattern.cpp: both bitwise the pull step of lattice.hpp).
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
+RHEO_HD RHEO_LBM_INLINE void update_cell_x_edge(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
+  constexpr int Q = VS::Q;
+  using St = Storage<S>;
+  const unsigned nx = unsigned(a.box.n[0]);
+  const lbm::FaceKind lo = a.box.face[0], hi = a.box.face[1];
+  const bool at_lo = x == 0, at_hi = unsigned(x) + 1 == nx;
+  // The rule rank of a direction whose source (or scatter target) lies beyond the low / high x
+  // face: 0 where the cell is not on that face or the face is periodic (then it wraps by nx).
+  const int rank_lo = at_lo ? face_rank(lo) : kRankCell, rank_hi = at_hi ? face_rank(hi) : kRankCell;
+  const unsigned wrap_lo = at_lo && lo == lbm::FaceKind::Periodic ? nx : 0u;
+  const unsigned wrap_hi = at_hi && hi == lbm::FaceKind::Periodic ? nx : 0u;
+  const auto source_rank_of = [&](int i) {
+    return VS::c(i, 0) > 0 ? rank_lo : (VS::c(i, 0) < 0 ? rank_hi : kRankCell);
+  };
+
+  // Gather: PULL reads (x - c_i, opp(i)), wrapped across a periodic x face; a rule direction reads
+  // its own slot (x, i) (wall, outflow: the value the previous step left there), an inlet one the
+  // constant. In place reads (x, i) for every direction, as the interior form does.
+  float f[Q];
+  RHEO_UNROLL
+  for (int i = 0; i < Q; ++i) {
+    const int rank = source_rank_of(i);
+    unsigned source = cell;
+    if (VS::c(i, 0) > 0) source += wrap_lo;
+    if (VS::c(i, 0) < 0) source -= wrap_hi;
+    const S* at = PULL && rank == kRankCell ? interior_base<VS, true, false>(a, i) + source
+                                            : interior_base<VS, false, false>(a, i) + cell;
+    const float v = St::load(at);
+    f[i] = rank == kRankInlet ? a.inlet[i] : v;
+  }
+
+  float fx = 0.0f, fy = 0.0f, fz = 0.0f;
+  if (FORCE) {
+    const std::size_t n = a.cells;
+    fx = a.force[cell];
+    fy = a.force[n + cell];
+    fz = a.force[2 * n + cell];
+  }
+  const float tau_extra = sponge_extra_tau(a.box, a.collision, x, y, z);
+  const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
+
+  if (rank_lo != kRankCell || rank_hi != kRankCell) {
+    const std::size_t n = a.cells;
+    a.density[cell] = state.drho + 1.0f;
+    a.velocity[cell] = state.ux;
+    a.velocity[n + cell] = state.uy;
+    a.velocity[2 * n + cell] = state.uz;
+  } else if (a.all_fields) {
+    write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
+  }
+
+  // Outflow rule values (outflow_ghost_from_velocity()): the cell's velocity with its x component
+  // clamped to point out of the face the direction's source lies beyond.
+  float u_lo[3] = {0.0f, 0.0f, 0.0f}, u_hi[3] = {0.0f, 0.0f, 0.0f};
+  if (rank_lo == kRankOutflow || rank_hi == kRankOutflow) {
+    lbm::outflow_velocity<VS, float>(f, u_lo);
+    u_hi[0] = lbm::lattice_max(u_lo[0], 0.0f);
+    u_hi[1] = u_lo[1];
+    u_hi[2] = u_lo[2];
+    u_lo[0] = lbm::lattice_min(u_lo[0], 0.0f);
+  }
+
+  // Scatter: PULL writes f*_i(x) to (x + c_i, i) where that cell exists (wrapped across a
+  // periodic face), and the rule value to (x, i) for a rule direction; in place writes (x, i).
+  RHEO_UNROLL
+  for (int i = 0; i < Q; ++i) {
+    const int o = lbm::opposite(i);
+    const int rank_i = source_rank_of(i);
+    float own_slot_value = f[o];
+    if (rank_i == kRankOutflow) own_slot_value = lbm::outflow_ghost_of_clamped<VS, float>(i, VS::c(i, 0) > 0 ? u_lo : u_hi);
+    S* own = interior_base<VS, false, false>(a, i) + cell;
+    if (PULL) {
+      unsigned target = cell;
+      if (VS::c(i, 0) > 0) target -= wrap_hi;
+      if (VS::c(i, 0) < 0) target += wrap_lo;
+      if (source_rank_of(o) == kRankCell) St::store(interior_base<VS, true, true>(a, i) + target, f[i]);
+      if (rank_i != kRankCell) St::store(own, own_slot_value);
+    } else {
+      St::store(own, own_slot_value);
+    }
+  }
+}
+
 // Coordinates of a linear cell index.
 RHEO_HD RHEO_LBM_INLINE void cell_coordinates(const lbm::BoxBoundary& box, unsigned cell, int& x, int& y, int& z) {
   const unsigned nx = unsigned(box.n[0]), ny = unsigned(box.n[1]);
@@ -535,7 +630,9 @@ RHEO_HD RHEO_LBM_INLINE void cell_coordinates(const lbm::BoxBoundary& box, unsig
 
 // Which form a host loop runs (the GPU kernel decides per warp). ZColumns: the host loop runs the
 // ZColumns kernel's threads (update_column()) warp by warp, chunk by chunk.
-enum class CellPath { Auto, GeneralOnly, ZColumns };
+// YzGeneral: Auto with the general form's y-z-interior version on the x-edge cells (the FP32
+// warp-vote kernel without force field runs it there, kernels.hpp x_edge_form_in_vote_warps()).
+enum class CellPath { Auto, GeneralOnly, ZColumns, YzGeneral };
 
 // The form a cell gets when its whole warp qualifies (the host loop: when the cell does).
 enum class CellForm { Interior, YzInterior, General };
@@ -676,10 +773,15 @@ RHEO_HD RHEO_LBM_INLINE void column_chunk_planes(int nz, unsigned chunks, unsign
 #else
 #define RHEO_LBM_CUDA_NOINLINE
 #endif
-template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, bool YZ_INTERIOR>
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 RHEO_HD RHEO_LBM_CUDA_NOINLINE void update_cell_general_out_of_line(const StepArgs<S>& a, unsigned cell, int x, int y,
                                                                     int z) {
-  update_cell_general<VS, S, M, LES, FORCE, PULL, YZ_INTERIOR>(a, cell, x, y, z);
+  update_cell_general<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
+}
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
+RHEO_HD RHEO_LBM_CUDA_NOINLINE void update_cell_x_edge_out_of_line(const StepArgs<S>& a, unsigned cell, int x, int y,
+                                                                   int z) {
+  update_cell_x_edge<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
 }
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 RHEO_HD RHEO_LBM_CUDA_NOINLINE void update_cell_interior_out_of_line(const StepArgs<S>& a, unsigned cell, int x, int y,
@@ -711,7 +813,7 @@ RHEO_HD RHEO_LBM_INLINE void update_column(const StepArgs<S>& a, int x, int y, b
   const bool owns = !in_rows || x_interior;
   for (int z = z_begin; z < first_end; ++z)
     if (owns && !skips_cell(a, x, y, z))
-      update_cell_general_out_of_line<VS, S, M, LES, FORCE, PULL, false>(a, column + unsigned(z) * nxy, x, y, z);
+      update_cell_general_out_of_line<VS, S, M, LES, FORCE, PULL>(a, column + unsigned(z) * nxy, x, y, z);
   if (warp_in_rows) {
     if (zi0 < zi1) {
       unsigned cell = column + unsigned(zi0) * nxy;
@@ -739,29 +841,32 @@ RHEO_HD RHEO_LBM_INLINE void update_column(const StepArgs<S>& a, int x, int y, b
       if (!owns || skips_cell(a, x, y, z)) continue;
       const unsigned cell = column + unsigned(z) * nxy;
       if (in_rows) update_cell_interior_out_of_line<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
-      else if (yz) update_cell_general_out_of_line<VS, S, M, LES, FORCE, PULL, true>(a, cell, x, y, z);
-      else update_cell_general_out_of_line<VS, S, M, LES, FORCE, PULL, false>(a, cell, x, y, z);
+      else if (yz) update_cell_x_edge_out_of_line<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
+      else update_cell_general_out_of_line<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
     }
   }
   for (int z = zi1 > first_end ? zi1 : first_end; z < z_end; ++z)
     if (owns && !skips_cell(a, x, y, z))
-      update_cell_general_out_of_line<VS, S, M, LES, FORCE, PULL, false>(a, column + unsigned(z) * nxy, x, y, z);
+      update_cell_general_out_of_line<VS, S, M, LES, FORCE, PULL>(a, column + unsigned(z) * nxy, x, y, z);
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 RHEO_HD RHEO_LBM_INLINE void update_cell_in_form(const StepArgs<S>& a, unsigned cell, int x, int y, int z,
                                                  CellForm form) {
   if (form == CellForm::Interior) update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
-  else if (form == CellForm::YzInterior) update_cell_general<VS, S, M, LES, FORCE, PULL, true>(a, cell, x, y, z);
-  else update_cell_general<VS, S, M, LES, FORCE, PULL, false>(a, cell, x, y, z);
+  else if (form == CellForm::YzInterior) update_cell_x_edge<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
+  else update_cell_general<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
 }
 
 template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL>
 RHEO_HD RHEO_LBM_INLINE void update_cell(const StepArgs<S>& a, unsigned cell, CellPath path = CellPath::Auto) {
   int x, y, z;
   cell_coordinates(a.box, cell, x, y, z);
-  const CellForm form = path == CellPath::Auto ? cell_form(a.box, x, y, z) : CellForm::General;
-  update_cell_in_form<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z, form);
+  const CellForm form = path == CellPath::GeneralOnly ? CellForm::General : cell_form(a.box, x, y, z);
+  if (path == CellPath::YzGeneral && form == CellForm::YzInterior)
+    update_cell_general<VS, S, M, LES, FORCE, PULL, true>(a, cell, x, y, z);
+  else
+    update_cell_in_form<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z, form);
 }
 
 // Initial state (layout O) from uniform populations feq (shifted): what an update_cell in place

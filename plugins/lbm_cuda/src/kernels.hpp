@@ -66,6 +66,17 @@ constexpr StepMapping default_step_mapping(int q, bool fp16, bool force) {
   if (fp16) return StepMapping::RowAligned;
   return q == 27 ? StepMapping::WarpVote : StepMapping::WarpVoteInline;
 }
+// Which form the warp-vote mappings' warps at the row ends (x-edge cells of interior rows) run:
+// update_cell_x_edge() or the general form's y-z-interior version (aa_step.hpp; the same values).
+// Session 11 (H100, PERFORMANCE.md "Session 11"): the x-edge form runs 7.5% fewer warp
+// instructions in FP32 at 256^3; with the force field the step is 5-6% faster (256^3 open box
+// 14,684-14,918 -> 15,500-15,513 MLUPS, periodic 15,870 -> 16,746; paper grid + force + fields
+// 13,498 -> 14,052-14,111), D3Q27 (WarpVote) 3.6-4.3%; without the force field the FP32
+// WarpVoteInline step is 6-8% slower with it (16,292 -> 15,368, periodic 17,867 -> 16,500: its
+// loads wait longer, ncu long-scoreboard stalls +87% in those warps and +18% in the interior
+// warps, the same DRAM bytes; not understood), so that kernel keeps the general form there.
+RHEO_HD constexpr bool x_edge_form_in_vote_warps(int q, bool fp16, bool force) { return q == 27 || fp16 || force; }
+
 #ifdef RHEO_CUDA_REGISTER_SWEEP
 inline constexpr bool kRegisterSweepBuilt = true;
 #else

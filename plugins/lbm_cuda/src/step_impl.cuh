@@ -9,13 +9,18 @@
 
 namespace rheo::lbm_cuda {
 
-// The boundary forms, out of line: their register needs (links, ranks, outflow values) do not
-// enter the allocation of the interior form, which almost every cell runs; at a low budget they
-// may spill, but only rim cells call them. __grid_constant__ lets them read the kernel's
-// parameter block in place (no per-thread copy of StepArgs).
-template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, bool YZ_INTERIOR>
+// The boundary forms out of line (the WarpVote mapping, D3Q27's default): their register needs
+// do not enter the allocation of the interior form; __grid_constant__ lets them read the kernel's
+// parameter block in place (no per-thread copy of StepArgs), but through generic loads (ncu, FP16
+// RowAligned: 260 LD.E per general-form call, ~8x an interior warp's time), so RowAligned calls
+// its rim forms inline since session 11 (their spills stay on the rim path: SASS of the interior
+// path unchanged).
+template <class VS, class S, lbm::CollisionModel M, lbm::LesModel LES, bool FORCE, bool PULL, bool X_EDGE>
 __device__ __noinline__ void update_rim_cell(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
-  update_cell_general<VS, S, M, LES, FORCE, PULL, YZ_INTERIOR>(a, cell, x, y, z);
+  if constexpr (X_EDGE && x_edge_form_in_vote_warps(VS::Q, sizeof(S) == 2, FORCE))
+    update_cell_x_edge<VS, S, M, LES, FORCE, PULL>(a, cell, x, y, z);
+  else
+    update_cell_general<VS, S, M, LES, FORCE, PULL, X_EDGE>(a, cell, x, y, z);
 }
 
 // Thread mapping (StepMapping, aa_step.hpp): blockIdx.y = z, p the thread of the plane. Each cell
@@ -72,8 +77,14 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
     if (warp_interior) {
       update_cell_interior<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + p, x, y, z);
     } else if constexpr (MAPPING == StepMapping::WarpVoteInline) {
-      if (warp_yz_interior) update_cell_general<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
-      else update_cell_general<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + p, x, y, z);
+      if (warp_yz_interior) {
+        if constexpr (x_edge_form_in_vote_warps(VS::Q, sizeof(S) == 2, FORCE))
+          update_cell_x_edge<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + p, x, y, z);
+        else
+          update_cell_general<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
+      } else {
+        update_cell_general<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + p, x, y, z);
+      }
     } else {
       if (warp_yz_interior) update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + p, x, y, z);
       else update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + p, x, y, z);
@@ -101,7 +112,7 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
       if (p >= plane_threads(a.box, StepMapping::RowAligned)) return;
       if (rim_thread_cell(a.box, p - rows, x, y)) {
         if (skips_cell(a, x, y, z)) return;
-        update_rim_cell<VS, S, M, LES, FORCE, PULL, true>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
+        update_cell_x_edge<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
         return;
       }
     } else {
@@ -109,7 +120,7 @@ __global__ void __maxnreg__(REGS) step_kernel(const __grid_constant__ StepArgs<S
       divide_plane_index(p, nx, a.nx_magic, x, y);
     }
     if (skips_cell(a, x, y, z)) return;
-    update_rim_cell<VS, S, M, LES, FORCE, PULL, false>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
+    update_cell_general<VS, S, M, LES, FORCE, PULL>(a, cell_of_plane + unsigned(y) * nx + unsigned(x), x, y, z);
   }
 }
 

@@ -111,7 +111,7 @@ class AaHost {
     for (unsigned c = 0; c < n_; ++c) {
       int x, y, z;
       cell_coordinates(a.box, c, x, y, z);
-      if (path_ == CellPath::Auto) {
+      if (path_ == CellPath::Auto || path_ == CellPath::YzGeneral) {
         const CellForm form = cell_form(a.box, x, y, z);
         interior_updates_ += form == CellForm::Interior ? 1 : 0;
         yz_interior_updates_ += form == CellForm::YzInterior ? 1 : 0;

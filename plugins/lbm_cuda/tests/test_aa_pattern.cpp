@@ -50,6 +50,14 @@ const BoxCase kBoxes[] = {
     {"oblique_walls_periodic_z", {14, 12, 5},
      {FaceKind::Outflow, FaceKind::Inlet, FaceKind::Inlet, FaceKind::Wall, FaceKind::Periodic, FaceKind::Periodic},
      {-0.03f, 0.04f, 0.0f}},
+    // Rows of one and two cells: every cell is an x-edge cell of both (resp. one) x faces, the
+    // x-edge form's wrap by nx and its rules on both sides of one cell.
+    {"one_cell_rows_periodic_x", {1, 5, 5},
+     {FaceKind::Periodic, FaceKind::Periodic, FaceKind::Wall, FaceKind::Wall, FaceKind::Inlet, FaceKind::Outflow},
+     {0.0f, 0.0f, 0.04f}},
+    {"two_cell_rows_open_x", {2, 6, 5},
+     {FaceKind::Inlet, FaceKind::Outflow, FaceKind::Periodic, FaceKind::Periodic, FaceKind::Wall, FaceKind::Outflow},
+     {0.03f, 0.01f, -0.02f}},
 };
 
 LatticeSetup make_setup(const BoxCase& b, float tau, float smagorinsky_c, bool force, std::uint32_t seed) {
@@ -77,7 +85,7 @@ struct Diff {
   double density = 0;     // max |rho_aa - rho_ref|
   long interior_mismatch = 0;  // interior post-collision populations not bit-identical
   long interior_updates = 0;   // cell updates that ran the interior form
-  long yz_interior_updates = 0;  // ... the general form specialised to y-z-interior cells
+  long yz_interior_updates = 0;  // ... the x-edge form or the general form's y-z version (y-z-interior cells)
 };
 
 template <class VS, class S, CollisionModel M, LesModel LES, bool FORCE>
@@ -121,7 +129,7 @@ void check_all_boxes(float tau, float smagorinsky_c) {
     SCOPED_TRACE(std::string(VS::name) + " " + b.name + (FORCE ? " force" : " no-force"));
     const LatticeSetup s = make_setup(b, tau, smagorinsky_c, FORCE, 7u);
     // Interior cells (all neighbours inside, no wrap) run the interior form, the x-edge cells of
-    // interior rows the y-z-interior general form, the others the general one, as the GPU does
+    // interior rows the x-edge form (or the general form's y-z version), the others the general one, as the GPU does
     // for whole warps; then every cell through the general form alone.
     long interior_cells = 0, yz_interior_cells = 0;
     for (int z = 1; z + 1 < b.n[2]; ++z)
@@ -129,18 +137,20 @@ void check_all_boxes(float tau, float smagorinsky_c) {
         for (int x = 0; x < b.n[0]; ++x) ++(x >= 1 && x + 1 < b.n[0] ? interior_cells : yz_interior_cells);
     // ZColumns: the kernel's threads in order (update_column(), two planes per thread: chunks of one
     // and two planes, the pipelined loop over two cells where a chunk has two interior planes).
-    for (CellPath path : {CellPath::Auto, CellPath::GeneralOnly, CellPath::ZColumns}) {
-      SCOPED_TRACE(path == CellPath::Auto          ? "interior + general form"
-                   : path == CellPath::ZColumns ? "z columns (pipelined interior form)"
-                                                : "general form only");
+    for (CellPath path : {CellPath::Auto, CellPath::GeneralOnly, CellPath::ZColumns, CellPath::YzGeneral}) {
+      SCOPED_TRACE(path == CellPath::Auto          ? "interior + x-edge + general form"
+                   : path == CellPath::ZColumns  ? "z columns (pipelined interior form)"
+                   : path == CellPath::YzGeneral ? "interior + general form (its y-z-interior version on x edges)"
+                                                 : "general form only");
       // 13 steps: both layouts, odd end state (layout N) ...
       const Diff odd = run_pair<VS, float, M, LES, FORCE>(s, 13, path);
       EXPECT_EQ(odd.interior_mismatch, 0);
       EXPECT_LT(odd.velocity, kFieldTolerance);
       EXPECT_LT(odd.density, kFieldTolerance);
       if (path != CellPath::ZColumns) {  // the per-cell loop counts its forms
-        EXPECT_EQ(odd.interior_updates, path == CellPath::Auto ? 13 * interior_cells : 0);
-        EXPECT_EQ(odd.yz_interior_updates, path == CellPath::Auto ? 13 * yz_interior_cells : 0);
+        const bool per_form = path == CellPath::Auto || path == CellPath::YzGeneral;
+        EXPECT_EQ(odd.interior_updates, per_form ? 13 * interior_cells : 0);
+        EXPECT_EQ(odd.yz_interior_updates, per_form ? 13 * yz_interior_cells : 0);
       }
       // ... and an even one (layout O).
       const Diff even = run_pair<VS, float, M, LES, FORCE>(s, 8, path);

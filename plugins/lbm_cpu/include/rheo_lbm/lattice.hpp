@@ -231,6 +231,15 @@ RHEO_HD RHEO_LBM_INLINE void outflow_velocity(const T own[VS::Q], T u[3]) {
   u[2] = jz * inv_rho;
 }
 
+// The ghost of direction i from the velocity already clamped per crossed outflow face (below).
+template <class VS, class T>
+RHEO_HD RHEO_LBM_INLINE T outflow_ghost_of_clamped(int i, const T u[3]) {
+  const T cu = c_dot<VS>(i, u[0], u[1], u[2]);
+  return T(VS::w(i)) * (T(3.0f) * cu + T(4.5f) * cu * cu - T(1.5f) * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]));
+}
+
+// Along each axis whose outflow face direction i's source lies beyond, only outgoing velocity is
+// kept (no inflow through an outflow face).
 template <class VS, class T>
 RHEO_HD RHEO_LBM_INLINE T outflow_ghost_from_velocity(const BoxBoundary& b, int x, int y, int z, int i,
                                                       const T own_u[3]) {
@@ -241,8 +250,7 @@ RHEO_HD RHEO_LBM_INLINE T outflow_ghost_from_velocity(const BoxBoundary& b, int 
     if (s < 0 && b.face[2 * a] == FaceKind::Outflow) u[a] = lattice_min(u[a], T(0.0f));
     if (s >= b.n[a] && b.face[2 * a + 1] == FaceKind::Outflow) u[a] = lattice_max(u[a], T(0.0f));
   }
-  const T cu = c_dot<VS>(i, u[0], u[1], u[2]);
-  return T(VS::w(i)) * (T(3.0f) * cu + T(4.5f) * cu * cu - T(1.5f) * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]));
+  return outflow_ghost_of_clamped<VS>(i, u);
 }
 
 template <class VS, class T>
