@@ -209,6 +209,38 @@ TEST(AaPattern, D3Q27MatchesPullStep) {
   check_all_boxes<lbm::D3Q27, CollisionModel::Regularized, LesModel::Smagorinsky, true>(0.50003f, 0.1f);
 }
 
+// The x-edge form and the general form's y-z version must leave every stored value as the
+// general form does, not only what the next step reads back: the same bits in all Q n slots (the
+// rule values of wall and outflow directions, the inlet directions' unread own slots) and in
+// the fields, over both layouts, in both storages, with the force field and fields every step.
+// The pull-step comparison above sees boundary cells only through their fields and neighbours.
+template <class S>
+void expect_forms_store_the_same(const BoxCase& b) {
+  const LatticeSetup s = make_setup(b, 0.50003f, 0.1f, true, 5u);
+  AaHost<lbm::D3Q19, S, CollisionModel::BGK, LesModel::Smagorinsky, true> general(s, CellPath::GeneralOnly),
+      x_edge(s, CellPath::Auto), yz_general(s, CellPath::YzGeneral);
+  for (auto* h : {&general, &x_edge, &yz_general}) h->set_all_fields(true);
+  for (int t = 0; t < 7; ++t) {
+    general.step();
+    x_edge.step();
+    yz_general.step();
+    for (const auto* h : {&x_edge, &yz_general}) {
+      SCOPED_TRACE(std::string(h == &x_edge ? "x-edge form" : "general y-z version") + ", step " + std::to_string(t + 1));
+      ASSERT_EQ(std::memcmp(h->storage().data(), general.storage().data(), general.storage().size() * sizeof(S)), 0);
+      ASSERT_EQ(std::memcmp(h->velocity().data(), general.velocity().data(), general.velocity().size() * sizeof(float)), 0);
+      ASSERT_EQ(std::memcmp(h->density().data(), general.density().data(), general.density().size() * sizeof(float)), 0);
+    }
+  }
+}
+
+TEST(AaPattern, XEdgeFormsStoreWhatTheGeneralFormStores) {
+  for (const BoxCase& b : kBoxes) {
+    SCOPED_TRACE(b.name);
+    expect_forms_store_the_same<float>(b);
+    expect_forms_store_the_same<__half>(b);
+  }
+}
+
 TEST(AaPattern, Fp16StorageStaysCloseToFp32) {
   // Half precision keeps 11 significant bits of each shifted population (|f - w| <~ 0.02 here:
   // absolute rounding <= 0.02 * 2^-11 ~ 1e-5 per value and step). Over 40 steps of the oblique
