@@ -73,9 +73,9 @@ struct Storage<__half> {
 //   RowAligned: thread p < nx (ny-2) of an interior plane takes cell p of rows 1..ny-2 in the
 //     interior form (the threads at x = 0 and nx - 1 compute it too but store nothing: their
 //     cells are rim threads'), the rest of the plane's threads take the rim (rows y = 0, ny - 1,
-//     then the x-edge cells) in the out-of-line general forms.
+//     then the x-edge cells) in the rim forms (x-edge, general), inline.
 //   WarpVote: thread p takes plane cell p; a warp whose 32 cells are all interior runs the
-//     interior form, else the y-z-interior or the general form for the whole warp (session 3's
+//     interior form, else the x-edge (y-z-interior) or the general form for the whole warp (session 3's
 //     mapping, the rim forms out of line).
 //   WarpVoteInline: WarpVote with the general forms inline in the step kernel (session 3's
 //     kernel): no call, parameters from the constant bank, at the price of the general forms'
@@ -687,7 +687,7 @@ RHEO_HD RHEO_LBM_INLINE unsigned plane_threads(const lbm::BoxBoundary& box, Step
   return nxy + (mapping == StepMapping::RowAligned && any_interior ? 2u * unsigned(box.n[1] - 2) : 0u);
 }
 // Rim thread e = p - interior_row_threads(): true for the x-edge cells of interior rows (the
-// y-z-interior form), false for the rows y = 0 and ny - 1 (general form).
+// x-edge form), false for the rows y = 0 and ny - 1 (general form).
 RHEO_HD RHEO_LBM_INLINE bool rim_thread_cell(const lbm::BoxBoundary& box, unsigned e, int& x, int& y) {
   const unsigned nx = unsigned(box.n[0]);
   if (e >= 2 * nx) {

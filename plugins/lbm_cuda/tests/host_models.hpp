@@ -138,7 +138,8 @@ class AaHost {
   // asked for), instead of the boundary cells' only.
   void set_all_fields(bool on) { all_fields_ = on; }
 
-  // How many cell updates ran the interior form, and the general form for y-z-interior cells.
+  // How many cell updates ran the interior form, and the x-edge form (or the general form's y-z
+  // version) for y-z-interior cells.
   long interior_updates() const { return interior_updates_; }
   long yz_interior_updates() const { return yz_interior_updates_; }
 
