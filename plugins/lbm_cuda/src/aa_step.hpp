@@ -451,6 +451,32 @@ RHEO_HD RHEO_LBM_INLINE int source_rank(const CellLinks& l, int i) {
 
 constexpr int kRankCell = 0, kRankOutflow = 1, kRankInlet = 2;
 
+// outflow_ghost_from_velocity() with the crossed faces read from the cell's links instead of its
+// coordinates and the box: direction i's source lies beyond an outflow face along axis a exactly
+// when c_ia > 0 and the link below is an outflow rank, or c_ia < 0 and the one above is. The same
+// clamps in the same order, so the same bits (tests/test_aa_pattern.cpp); per direction a few
+// compile-time-selected compares instead of the coordinate tests against the box's six face kinds.
+template <class VS>
+RHEO_HD RHEO_LBM_INLINE float outflow_ghost_from_links(const CellLinks& l, int i, const float own_u[3]) {
+  float u[3] = {own_u[0], own_u[1], own_u[2]};
+  RHEO_UNROLL
+  for (int a = 0; a < 3; ++a) {
+    if (VS::c(i, a) > 0 && l.rank_below[a] == kRankOutflow) u[a] = lbm::lattice_min(u[a], 0.0f);
+    if (VS::c(i, a) < 0 && l.rank_above[a] == kRankOutflow) u[a] = lbm::lattice_max(u[a], 0.0f);
+  }
+  return lbm::outflow_ghost_of_clamped<VS, float>(i, u);
+}
+
+// Which outflow ghost the general form computes (the same bits either way): from the links
+// (outflow_ghost_from_links()) or from the coordinates (lbm::outflow_ghost_from_velocity()).
+// Session 12 (H100, PERFORMANCE.md "Session 12", runs A): from the links the general segment of
+// the FP32 pull kernel has 20% fewer SASS instructions and the paper grid (4% of its cells on the
+// z faces) gains 0.9-1.7% (FP32 15,582 -> 15,808 MLUPS, + force + fields 14,207 -> 14,329, FP16
+// + force + fields 18,096 -> 18,399); but every kernel's interior path is rescheduled with it
+// (SASS), and the FP32 kernel with force field fell 1.0% at 256^3 (15,511 -> 15,353: below
+// issue 4's 15,500), D3Q27 2.8%: those keep the coordinates.
+RHEO_HD constexpr bool outflow_ghost_from_links_in(int q, bool fp16, bool force) { return q == 19 && (fp16 || !force); }
+
 // The update of any cell. PULL: the state is in layout O (an even number of steps done), else N.
 // YZ_INTERIOR: the caller knows the y and z neighbours exist (is_yz_interior()): their links are
 // constants (cell_links()), only x is resolved per cell. (update_cell_x_edge() is the leaner form
@@ -514,7 +540,12 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_general(const StepArgs<S>& a, unsigned 
     const int o = lbm::opposite(i);
     const int rank_i = source_rank<VS>(links, i);
     float own_slot_value = f[o];
-    if (rank_i == kRankOutflow) own_slot_value = lbm::outflow_ghost_from_velocity<VS, float>(a.box, x, y, z, i, own_u);
+    if (rank_i == kRankOutflow) {
+      if constexpr (outflow_ghost_from_links_in(Q, sizeof(S) == 2, FORCE))
+        own_slot_value = outflow_ghost_from_links<VS>(links, i, own_u);
+      else
+        own_slot_value = lbm::outflow_ghost_from_velocity<VS, float>(a.box, x, y, z, i, own_u);
+    }
     if (PULL) {
       // f*_i(x) goes to (x + c_i, i): x + c_i is the source of direction opp(i).
       if (source_rank<VS>(links, o) == kRankCell)
