@@ -3,7 +3,7 @@
 // variants for tuning. One JSON object per case on stdout, a table on stderr.
 //
 //   lbm_cuda_bench [--steps N] [--blocks 128,256,512] [--regs 0,64,80,...] [--mapping 0,1,2,3] [--planes 0,2,8]
-//                  [--case NAME]...
+//                  [--set KEY=VALUE]... [--flow SPEED,DIRECTION] [--case NAME]...
 // Every (block, register budget) pair is run that the build has (kernels.hpp: budget_built(),
 // block * registers <= 65536); register budget 0 (the default, with any block list) is the
 // plugin's own default launch shape (default_launch_shape()), run once per case. --mapping: the
@@ -11,7 +11,9 @@
 // rim forms inline, 3 z columns), each run for every shape; without it the plugin's default
 // (default_step_mapping()). --planes: planes per thread of the z-columns mapping (0: the plugin's
 // choice), each run for every shape of mapping 3 (the other mappings once); the table's map column
-// reads 3/<planes> (3/a: the plugin's choice).
+// reads 3/<planes> (3/a: the plugin's choice). --set: a fluid schema key on top of every selected
+// case's own (e.g. boundary_x_min=periodic, sponge_cells=0: which faces cost what); the table's case
+// column then ends in '*'. --flow: the inflow (m/s, radians; default 0.3,0.4, the paper's range).
 #include "device_info.hpp"
 #include "lbm_cuda.hpp"
 
@@ -101,10 +103,27 @@ std::vector<Case> all_cases() {
   };
 }
 
-double run_case(const Case& c, int steps, unsigned block, unsigned regs, double& copy_gbps, double& bytes_per_cell,
-                unsigned mapping, unsigned planes, rheo::lbm_cuda::LaunchShape& used, unsigned& used_mapping,
-                StderrLogger* log) {
+// A --set value: an integer, else a number, else the string itself (what the schema key takes).
+Value parse_value(const std::string& v) {
+  char* end = nullptr;
+  const long long i = std::strtoll(v.c_str(), &end, 10);
+  if (!v.empty() && *end == '\0') return std::int64_t(i);
+  const double d = std::strtod(v.c_str(), &end);
+  if (!v.empty() && *end == '\0') return d;
+  return v;
+}
+
+struct Extra {
+  Overrides set;       // --set
+  double speed = 0.3;  // --flow: the paper's training range; lattice 0.06 at dx 0.02, dt 0.004
+  double direction = 0.4;
+};
+
+double run_case(const Case& c, const Extra& extra, int steps, unsigned block, unsigned regs, double& copy_gbps,
+                double& bytes_per_cell, unsigned mapping, unsigned planes, rheo::lbm_cuda::LaunchShape& used,
+                unsigned& used_mapping, StderrLogger* log) {
   Overrides o = c.overrides;
+  o.insert(o.end(), extra.set.begin(), extra.set.end());
   o.push_back({"cells", c.cells});
   o.push_back({"max_speed", 0.6});
   const rheo::Config config = rheo::lbm::make_lbm_config(o);
@@ -115,8 +134,8 @@ double run_case(const Case& c, int steps, unsigned block, unsigned regs, double&
   if (regs != 0) fluid.set_launch_shape(block, regs, planes);
   if (mapping != kPluginMapping) fluid.set_step_mapping(rheo::lbm_cuda::StepMapping(mapping));
   rheo::Flow flow;
-  flow.speed = 0.3;  // the paper's training range; lattice 0.06 at dx 0.02, dt 0.004
-  flow.direction = 0.4;
+  flow.speed = extra.speed;
+  flow.direction = extra.direction;
   fluid.set_flow(flow);
   fluid.reset(1);
   const std::size_t n = fluid.grid().cells();
@@ -190,10 +209,18 @@ int main(int argc, char** argv) {
   std::vector<unsigned> mappings{kPluginMapping};
   std::vector<unsigned> planes_list{0};
   std::vector<std::string> only;
+  Extra extra;
   for (int k = 1; k < argc; ++k) {
     const std::string a = argv[k];
     if (a == "--steps" && k + 1 < argc) steps = std::atoi(argv[++k]);
     else if (a == "--case" && k + 1 < argc) only.push_back(argv[++k]);
+    else if (a == "--set" && k + 1 < argc && std::strchr(argv[k + 1], '=')) {
+      const std::string kv = argv[++k];
+      const std::size_t eq = kv.find('=');
+      extra.set.push_back({kv.substr(0, eq), parse_value(kv.substr(eq + 1))});
+    } else if (a == "--flow" && k + 1 < argc && std::sscanf(argv[k + 1], "%lf,%lf", &extra.speed, &extra.direction) == 2) {
+      ++k;
+    }
     else if ((a == "--blocks" || a == "--regs" || a == "--mapping" || a == "--planes") && k + 1 < argc) {
       std::vector<unsigned>& list =
           a == "--blocks" ? blocks : (a == "--regs" ? regs : (a == "--mapping" ? mappings : planes_list));
@@ -207,7 +234,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: lbm_cuda_bench [--steps N] [--blocks B1,B2] [--regs R1,R2] [--mapping 0,1,2,3] [--planes P1,P2] "
-                   "[--case NAME]...\n");
+                   "[--set KEY=VALUE]... [--flow SPEED,DIRECTION] [--case NAME]...\n");
       return a == "--help" ? 0 : 1;
     }
   }
@@ -237,7 +264,7 @@ int main(int argc, char** argv) {
           try {
             if (mapping >= rheo::lbm_cuda::kStepMappings && mapping != kPluginMapping)
               throw rheo::Error("mapping must be 0 (row-aligned), 1 (warp vote), 2 (warp vote, rim forms inline) or 3 (z columns)");
-            mlups = run_case(c, steps, block, r, copy, bytes, mapping, planes, used, used_mapping,
+            mlups = run_case(c, extra, steps, block, r, copy, bytes, mapping, planes, used, used_mapping,
                              first ? &log : nullptr);
           } catch (const rheo::Error& e) {  // a budget this build does not have
             std::fprintf(stderr, "%-36s %5u %4u skipped: %s\n", c.name.c_str(), block, r, e.what());
@@ -249,12 +276,13 @@ int main(int argc, char** argv) {
               used_mapping == unsigned(rheo::lbm_cuda::StepMapping::ZColumns)
                   ? std::to_string(used_mapping) + "/" + (used.planes == 0 ? std::string("a") : std::to_string(used.planes))
                   : std::to_string(used_mapping);
-          std::fprintf(stderr, "%-36s %5u %4u %10.0f %8.0f %9.0f %8.3f %4s%s\n", c.name.c_str(), used.block,
+          const std::string label = c.name + (extra.set.empty() ? "" : "*");
+          std::fprintf(stderr, "%-36s %5u %4u %10.0f %8.0f %9.0f %8.3f %4s%s\n", label.c_str(), used.block,
                        used.max_registers, mlups, bytes, copy, fraction, map_label.c_str(), r == 0 ? " default" : "");
           std::printf("{\"case\":\"%s\",\"plugin\":\"lbm_cuda\",\"device\":\"%s\",\"cells\":[%lld,%lld,%lld],\"steps\":%d,"
                       "\"block\":%u,\"max_registers\":%u,\"mlups\":%.1f,\"bytes_per_cell\":%.1f,\"copy_gbps\":%.1f,"
                       "\"roofline_fraction\":%.4f,\"mapping\":\"%s\",\"planes\":%u,\"default_shape\":%s}\n",
-                      c.name.c_str(), dev.name.c_str(), static_cast<long long>(c.cells[0]),
+                      label.c_str(), dev.name.c_str(), static_cast<long long>(c.cells[0]),
                       static_cast<long long>(c.cells[1]), static_cast<long long>(c.cells[2]), steps, used.block,
                       used.max_registers, mlups, bytes, copy, fraction,
                       rheo::lbm_cuda::mapping_name(rheo::lbm_cuda::StepMapping(used_mapping)), used.planes,

@@ -142,6 +142,11 @@ struct StepArgs {
   S* pull_gather[27] = {};
   S* pull_scatter[27] = {};
   S* own_slot[27] = {};
+  // 4 * edge_fields_count(box): density, then the 3 velocity components of the x-face cells of
+  // interior rows, written there instead of density/velocity by a step without all_fields
+  // (null: in place; on_x_face_of_interior_row(), edge_fields_in()). Last, so that the other
+  // members keep their constant-bank offsets (the kernels without the buffer keep their SASS).
+  float* edge_fields = nullptr;
 };
 
 // Whether the step kernel leaves cell (x, y, z) to the other pass of a split step.
@@ -211,6 +216,25 @@ RHEO_HD RHEO_LBM_INLINE bool is_interior(const lbm::BoxBoundary& box, int x, int
 // The same along y and z only.
 RHEO_HD RHEO_LBM_INLINE bool is_yz_interior(const lbm::BoxBoundary& box, int y, int z) {
   return y >= 1 && y + 1 < box.n[1] && z >= 1 && z + 1 < box.n[2];
+}
+
+// The x-face cells of interior rows: y and z neighbours all inside, x = 0 or nx - 1 on a
+// non-periodic x face. A step that does not write every cell's fields (StepArgs::all_fields false)
+// writes their state (density, velocity) to StepArgs::edge_fields, index edge_fields_index(), and
+// the fields kernel copies it over when a consumer asks. Written in place, each such cell's four
+// values are lone 4-byte pieces of 32-byte sectors that no other cell writes in that mode (session
+// 12, H200: periodic x faces with open y and z faces ran 11% faster than the open box in FP32 and
+// FP16, as fast as the periodic box, whatever the x faces' rule: partial sectors cost a DRAM
+// read-modify-write each). In the edge buffer consecutive rows' cells are neighbours.
+RHEO_HD RHEO_LBM_INLINE bool on_x_face_of_interior_row(const lbm::BoxBoundary& box, int x, int y, int z) {
+  return is_yz_interior(box, y, z) && ((x == 0 && box.face[0] != lbm::FaceKind::Periodic) ||
+                                       (x + 1 == box.n[0] && box.face[1] != lbm::FaceKind::Periodic));
+}
+RHEO_HD RHEO_LBM_INLINE unsigned edge_fields_count(const lbm::BoxBoundary& box) {
+  return 2u * unsigned(box.n[1]) * unsigned(box.n[2]);
+}
+RHEO_HD RHEO_LBM_INLINE unsigned edge_fields_index(const lbm::BoxBoundary& box, int x, int y, int z) {
+  return (unsigned(z) * unsigned(box.n[1]) + unsigned(y)) * 2u + (x == 0 ? 0u : 1u);
 }
 
 // False when the cell is certainly outside the absorbing layer (sponge_tau_increment() is then
@@ -309,6 +333,51 @@ RHEO_HD RHEO_LBM_INLINE void write_fields_from_post_collision(const StepArgs<S>&
   a.velocity[cell] = ux;
   a.velocity[n + cell] = uy;
   a.velocity[2 * n + cell] = uz;
+}
+
+// Which step kernels use the edge buffer (the others write every boundary cell in place). Session
+// 12 (PERFORMANCE.md "Session 12", run D, H200, same card): D3Q19 without force field, open box
+// 256^3 FP32 21,407 -> 22,815 MLUPS (+6.6%), FP16 30,593 -> 31,947 (+4.4%), paper grid +6.2% /
+// +4.7%; with the force field +2.4% at 256^3 but -2.3% (FP32) and -1.2% (FP16) with the fields
+// written every step (the coupled configuration, where the buffer is unused: the kernels' code
+// moved, SASS spills 24 -> 60 bytes), D3Q27 FP32 -4.8%: those keep the fields in place.
+RHEO_HD constexpr bool edge_fields_in(int q, bool force) { return q == 19 && !force; }
+
+// The fields of a cell with a face rule in a kernel that uses the edge buffer (edge_fields_in();
+// the others write them in place, inline: through this function even the in-place stores changed
+// those kernels' SASS): collide()'s state, every step (the stored populations lack the directions
+// its rules replace). EDGE: the caller knows the cell is y-z-interior (the x-edge forms); else the
+// test is made here. To the edge buffer when on_x_face_of_interior_row() and the step does not
+// write every cell's fields.
+template <bool EDGE, class S>
+RHEO_HD RHEO_LBM_INLINE void write_boundary_fields(const StepArgs<S>& a, unsigned cell, int x, int y, int z,
+                                                   const lbm::CellState<float>& state) {
+  float* rho = a.density;
+  float* u = a.velocity;
+  std::size_t at = cell, n = a.cells;
+  if (!a.all_fields && a.edge_fields != nullptr && (EDGE || is_yz_interior(a.box, y, z))) {
+    n = edge_fields_count(a.box);
+    at = edge_fields_index(a.box, x, y, z);
+    rho = a.edge_fields;
+    u = a.edge_fields + n;
+  }
+  rho[at] = state.drho + 1.0f;
+  u[at] = state.ux;
+  u[n + at] = state.uy;
+  u[2 * n + at] = state.uz;
+}
+
+// What a fields pass (on demand) does for a cell with a face rule: an x-face cell of an interior
+// row takes its state from the edge buffer when the last step wrote it there (the caller passes
+// edge_fields null otherwise); the others' fields were written by the step itself.
+template <class S>
+RHEO_HD RHEO_LBM_INLINE void copy_edge_fields(const StepArgs<S>& a, unsigned cell, int x, int y, int z) {
+  if (a.edge_fields == nullptr || !on_x_face_of_interior_row(a.box, x, y, z)) return;
+  const std::size_t n = a.cells, e = edge_fields_count(a.box), at = edge_fields_index(a.box, x, y, z);
+  a.density[cell] = a.edge_fields[at];
+  a.velocity[cell] = a.edge_fields[e + at];
+  a.velocity[n + cell] = a.edge_fields[2 * e + at];
+  a.velocity[2 * n + cell] = a.edge_fields[3 * e + at];
 }
 
 // The value unchanged, but opaque to the device compiler's common-subexpression elimination.
@@ -515,10 +584,14 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_general(const StepArgs<S>& a, unsigned 
   RHEO_UNROLL
   for (int ax = 0; ax < 3; ++ax) boundary = boundary || links.rank_below[ax] != 0 || links.rank_above[ax] != 0;
   if (boundary) {
-    a.density[cell] = state.drho + 1.0f;
-    a.velocity[cell] = state.ux;
-    a.velocity[n + cell] = state.uy;
-    a.velocity[2 * n + cell] = state.uz;
+    if constexpr (edge_fields_in(Q, FORCE)) {
+      write_boundary_fields<YZ_INTERIOR>(a, cell, x, y, z, state);
+    } else {
+      a.density[cell] = state.drho + 1.0f;
+      a.velocity[cell] = state.ux;
+      a.velocity[n + cell] = state.uy;
+      a.velocity[2 * n + cell] = state.uz;
+    }
   } else if (a.all_fields) {
     write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
   }
@@ -609,11 +682,15 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_x_edge(const StepArgs<S>& a, unsigned c
   const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
 
   if (rank_lo != kRankCell || rank_hi != kRankCell) {
-    const std::size_t n = a.cells;
-    a.density[cell] = state.drho + 1.0f;
-    a.velocity[cell] = state.ux;
-    a.velocity[n + cell] = state.uy;
-    a.velocity[2 * n + cell] = state.uz;
+    if constexpr (edge_fields_in(Q, FORCE)) {
+      write_boundary_fields<true>(a, cell, x, y, z, state);
+    } else {
+      const std::size_t n = a.cells;
+      a.density[cell] = state.drho + 1.0f;
+      a.velocity[cell] = state.ux;
+      a.velocity[n + cell] = state.uy;
+      a.velocity[2 * n + cell] = state.uz;
+    }
   } else if (a.all_fields) {
     write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
   }

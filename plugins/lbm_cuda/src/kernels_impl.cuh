@@ -87,11 +87,12 @@ __global__ void fields_kernel(const StepArgs<S> a) {
   const int x = int(cell - row * nx), y = int(row % ny), z = int(row / ny);
   CellSources<VS> src;
   find_sources<VS>(a.box, x, y, z, src);
-  // A cell with a face rule in some direction has its fields written by every step itself.
+  // A cell with a face rule in some direction has its fields written by every step itself (the
+  // x-face cells of interior rows to the edge buffer: copy_edge_fields()).
   bool boundary = false;
 #pragma unroll
   for (int i = 0; i < VS::Q; ++i) boundary = boundary || src.kind[i] != lbm::Source::Cell;
-  if (boundary) return;
+  if (boundary) return copy_edge_fields(a, cell, x, y, z);
   float fstar[VS::Q];
   load_post_collision<VS, S>(a.f, a.cells, cell, src, LAYOUT_O, fstar);
   const std::size_t n = a.cells;

@@ -114,6 +114,7 @@ LbmCuda::LbmCuda(const Config& config, const Context& context) : log_(context.lo
   force_.resize(3 * cells);
   density_.resize(cells);
   velocity_.resize(3 * cells);
+  edge_fields_.resize(4 * 2 * std::size_t(grid_.ny) * std::size_t(grid_.nz));  // 4 * edge_fields_count(box_)
   health_.resize(1);
 
   set_flow(Flow{});
@@ -139,6 +140,7 @@ StepArgs<S> LbmCuda::args(S* f) const {
   a.force = force_.data();
   a.density = density_.data();
   a.velocity = velocity_.data();
+  a.edge_fields = edge_fields_.data();
   a.cells = unsigned(params_.cell_count());
   a.nx_magic = plane_divisor_magic(unsigned(grid_.nx));
   a.all_fields = fields_every_step_;
@@ -226,6 +228,7 @@ void LbmCuda::step() {
   });
   ++steps_;
   fields_current_ = fields_every_step_;
+  edge_fields_written_ = !fields_every_step_ && edge_fields_in(params_.q(), v.force);
 }
 
 bool LbmCuda::step_outside(const CellBox& box) {
@@ -276,7 +279,9 @@ void LbmCuda::ensure_fields() {
   dispatch(params_, f32_.data(), f16_.data(), [&](auto vs, auto* f) {
     using VS = decltype(vs);
     using S = std::remove_pointer_t<decltype(f)>;
-    launch_fields<VS, S>(args(f), layout_o, force_used_, stream_);
+    StepArgs<S> a = args(f);
+    if (!edge_fields_written_) a.edge_fields = nullptr;  // the boundary cells' fields are in place
+    launch_fields<VS, S>(a, layout_o, force_used_, stream_);
   });
   fields_current_ = true;
 }

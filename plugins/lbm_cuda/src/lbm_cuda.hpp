@@ -91,6 +91,7 @@ class LbmCuda final : public FluidSolver {
   DeviceBuffer<float> force_;   // 3 * cells
   DeviceBuffer<float> density_;   // cells
   DeviceBuffer<float> velocity_;  // 3 * cells
+  DeviceBuffer<float> edge_fields_;  // 4 * edge_fields_count(): the x-face cells' state (aa_step.hpp)
   DeviceBuffer<unsigned long long> health_;
   LaunchShape shape_{};
   bool shape_set_ = false;
@@ -103,6 +104,7 @@ class LbmCuda final : public FluidSolver {
   bool force_used_ = false;         // force() was handed out: steps read the force field from then on
   bool fields_every_step_ = false;  // a consumer asked for velocity()/density(): steps write all fields
   bool fields_current_ = false;     // the density/velocity buffers hold the current state
+  bool edge_fields_written_ = false;  // the last step wrote the x-face cells' state to edge_fields_
 };
 
 }  // namespace rheo::lbm_cuda

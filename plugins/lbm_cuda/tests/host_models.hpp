@@ -95,7 +95,7 @@ class AaHost {
   // path: Auto runs the interior form on interior cells and the general one elsewhere (as the GPU
   // does per warp); GeneralOnly runs the general form on every cell.
   explicit AaHost(const LatticeSetup& s, CellPath path = CellPath::Auto)
-      : s_(s), path_(path), n_(s.cells()), f_(VS::Q * n_), u_(3 * n_), rho_(n_) {
+      : s_(s), path_(path), n_(s.cells()), f_(VS::Q * n_), u_(3 * n_), rho_(n_), edge_(4 * edge_fields_count(s.box)) {
     const auto feq = inflow_equilibrium<VS>(s_);
     const StepArgs<S> a = args();
     for (unsigned c = 0; c < n_; ++c) init_cell<VS, S>(a, c, feq.data());
@@ -143,8 +143,9 @@ class AaHost {
   long interior_updates() const { return interior_updates_; }
   long yz_interior_updates() const { return yz_interior_updates_; }
 
-  // Fields as the plugin exposes them after a step: boundary cells from the step itself,
-  // interior cells reconstructed from the post-collision populations.
+  // Fields as the plugin exposes them after a step: boundary cells from the step itself (the
+  // x-face cells of interior rows from the edge buffer), interior cells reconstructed from the
+  // post-collision populations.
   void complete_fields() {
     const int nx = s_.box.n[0], ny = s_.box.n[1], nz = s_.box.n[2];
     for (int z = 0; z < nz; ++z)
@@ -153,7 +154,12 @@ class AaHost {
           const unsigned c = s_.index(x, y, z);
           CellSources<VS> src;
           find_sources<VS>(s_.box, x, y, z, src);
-          if (!interior(src)) continue;
+          if (!interior(src)) {
+            StepArgs<S> a = args();
+            if (all_fields_ || !edge_fields_in(VS::Q, FORCE)) a.edge_fields = nullptr;  // as LbmCuda::ensure_fields()
+            copy_edge_fields(a, c, x, y, z);
+            continue;
+          }
           float fstar[VS::Q];
           load_post_collision<VS, S>(f_.data(), n_, c, src, steps_ % 2 == 0, fstar);
           float fx = 0, fy = 0, fz = 0;
@@ -221,6 +227,7 @@ class AaHost {
     a.force = s_.force.empty() ? nullptr : s_.force.data();
     a.density = rho_.data();
     a.velocity = u_.data();
+    a.edge_fields = edge_.data();
     a.cells = unsigned(n_);
     a.nx_magic = plane_divisor_magic(unsigned(s_.box.n[0]));
     a.all_fields = all_fields_;
@@ -237,6 +244,7 @@ class AaHost {
   std::size_t n_;
   std::vector<S> f_;
   std::vector<float> u_, rho_;
+  std::vector<float> edge_;  // 4 * edge_fields_count(): what LbmCuda's edge_fields_ holds
   long steps_ = 0;
   unsigned column_planes_ = 2;
   bool all_fields_ = false;
