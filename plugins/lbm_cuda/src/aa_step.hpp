@@ -224,8 +224,9 @@ RHEO_HD RHEO_LBM_INLINE bool is_yz_interior(const lbm::BoxBoundary& box, int y, 
 // the fields kernel copies it over when a consumer asks. Written in place, each such cell's four
 // values are lone 4-byte pieces of 32-byte sectors that no other cell writes in that mode (session
 // 12, H200: periodic x faces with open y and z faces ran 11% faster than the open box in FP32 and
-// FP16, as fast as the periodic box, whatever the x faces' rule: partial sectors cost a DRAM
-// read-modify-write each). In the edge buffer consecutive rows' cells are neighbours.
+// FP16, as fast as the periodic box, whatever the x faces' rule; likely a DRAM read-modify-write
+// per partial sector). In the edge buffer consecutive rows' cells are neighbours: H100, 256^3
+// FP32 16,369 -> 17,418 MLUPS, FP16 25,484 -> 27,499.
 RHEO_HD RHEO_LBM_INLINE bool on_x_face_of_interior_row(const lbm::BoxBoundary& box, int x, int y, int z) {
   return is_yz_interior(box, y, z) && ((x == 0 && box.face[0] != lbm::FaceKind::Periodic) ||
                                        (x + 1 == box.n[0] && box.face[1] != lbm::FaceKind::Periodic));
