@@ -36,6 +36,8 @@
 #include <cuda_fp16.h>
 
 #include <cstddef>
+#include <stdexcept>
+#include <string>
 
 namespace rheo::lbm_cuda {
 
@@ -147,6 +149,11 @@ struct StepArgs {
   // (null: in place; on_x_face_of_interior_row(), edge_fields_in()). Last, so that the other
   // members keep their constant-bank offsets (the kernels without the buffer keep their SASS).
   float* edge_fields = nullptr;
+  // The absorbing layer for the branch-free form (sponge_extra_tau_from_table(),
+  // set_sponge_layer() on the host): per axis the pads of the distance to the low / high face,
+  // and the increment by distance. After edge_fields, for the same reason.
+  int sponge_lo[3] = {}, sponge_hi[3] = {};
+  float sponge_ramp_table[lbm::kMaxSpongeCells + 1] = {};
 };
 
 // Whether the step kernel leaves cell (x, y, z) to the other pass of a split step.
@@ -258,6 +265,64 @@ RHEO_HD RHEO_LBM_INLINE bool may_be_in_sponge(const lbm::BoxBoundary& box, const
 RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau(const lbm::BoxBoundary& box, const lbm::CollisionParams& p,
                                                int x, int y, int z) {
   return may_be_in_sponge(box, p, x, y, z) ? lbm::sponge_tau_increment(box, p, x, y, z) : 0.0f;
+}
+
+// The same value without a branch, from the host's tables (set_sponge_layer()): the distance to
+// the nearest open face is min(sponge_cells, c_a + sponge_lo[a], sponge_hi[a] - c_a) (a closed
+// face's pad puts it at sponge_cells or beyond), the increment sponge_ramp_table[d] (lattice.hpp's
+// sponge_ramp(), 0 from sponge_cells on): bit for bit sponge_tau_increment() everywhere
+// (AaPattern.BranchFreeSpongeIsTheLatticeIncrement). ~15 SASS instructions in every warp (the
+// pads are constant-bank operands of six VIADDMNMX; the table load is uniform in the warps outside
+// the layer and replays per distinct distance in the others) against may_be_in_sponge()'s ~70 in
+// every warp plus the increment's ~50 (a division) in the warps near an open face (a third of the
+// interior warps of the 256^3 open box), all branches: the FP16 interior form 871 -> 766.
+template <class S>
+RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau_from_table(const StepArgs<S>& a, int x, int y, int z) {
+  const int c[3] = {x, y, z};
+  int d = a.collision.sponge_cells;
+  RHEO_UNROLL
+  for (int k = 0; k < 3; ++k) {
+    const int lo = c[k] + a.sponge_lo[k], hi = a.sponge_hi[k] - c[k];
+    d = lo < d ? lo : d;
+    d = hi < d ? hi : d;
+  }
+  return a.sponge_ramp_table[d];
+}
+
+// Fills StepArgs' absorbing-layer tables from box and collision (call after setting those).
+template <class S>
+void set_sponge_layer(StepArgs<S>& a) {
+  const int cells = a.collision.sponge_cells;
+  if (cells < 0 || cells > lbm::kMaxSpongeCells)
+    throw std::out_of_range("lbm_cuda: sponge_cells " + std::to_string(cells) + " outside [0, " +
+                            std::to_string(lbm::kMaxSpongeCells) + "]");
+  for (int k = 0; k < 3; ++k) {
+    const bool lo_open = lbm::is_open_face(a.box.face[2 * k]), hi_open = lbm::is_open_face(a.box.face[2 * k + 1]);
+    a.sponge_lo[k] = lo_open ? 0 : cells;
+    a.sponge_hi[k] = a.box.n[k] - 1 + (hi_open ? 0 : cells);
+  }
+  for (int d = 0; d <= lbm::kMaxSpongeCells; ++d)
+    a.sponge_ramp_table[d] = d < cells ? lbm::sponge_ramp(a.collision, d) : 0.0f;
+}
+
+// Which step kernels read the absorbing layer from the table (sponge_extra_tau_from_table()),
+// and where the interior form takes it: the FP16 kernels, whose step is bound by instruction issue
+// more than by DRAM (0.70 of the copy rate). Session 13 (PERFORMANCE.md "Session 13", H200, same
+// card, against may_be_in_sponge() after the conversions): FP16 256^3 open box +1.6% with the
+// table before the conversions of the loaded populations (31,900 -> 32,397 MLUPS; paper grid
+// +2.9%, periodic box -2.1%); with the table after them -1.0% (periodic -5%), the branch-free
+// division before +1.5%, may_be_in_sponge() before +1.6% (paper +0.2%); with the force field the
+// table after +4.5% (paper grid + force + fields 20,330 -> 21,245). The FP32 kernels keep
+// may_be_in_sponge() and their SASS (FP32 is DRAM-bound: the layer measured free, session 11).
+RHEO_HD constexpr bool sponge_table_in(bool fp16) { return fp16; }
+RHEO_HD constexpr bool sponge_before_conversion_in(bool fp16, bool force) { return fp16 && !force; }
+
+template <class S>
+RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau_for(const StepArgs<S>& a, int x, int y, int z) {
+  if constexpr (sponge_table_in(sizeof(S) == 2))
+    return sponge_extra_tau_from_table(a, x, y, z);
+  else
+    return sponge_extra_tau(a.box, a.collision, x, y, z);
 }
 
 // Element offset, relative to slot 0 of an interior cell x, of the location direction i gathers
@@ -420,13 +485,18 @@ RHEO_HD RHEO_LBM_INLINE void finish_interior(const StepArgs<S>& a, unsigned cell
                                              const InteriorLoads<VS, S, FORCE>& l, bool store = true) {
   constexpr int Q = VS::Q;
   using St = Storage<S>;
+  // The absorbing layer first or after the conversions: in source order is where ptxas schedules
+  // it (sponge_before_conversion_in(); the same value either way).
+  constexpr bool kSpongeFirst = sponge_before_conversion_in(sizeof(S) == 2, FORCE);
+  float tau_extra = 0.0f;
+  if constexpr (kSpongeFirst) tau_extra = sponge_extra_tau_for(a, x, y, z);
   float f[Q];
   RHEO_UNROLL
   for (int i = 0; i < Q; ++i) f[i] = St::load(&l.f[i]);
   const float fx = FORCE ? l.force[0] : 0.0f;
   const float fy = FORCE ? l.force[FORCE ? 1 : 0] : 0.0f;
   const float fz = FORCE ? l.force[FORCE ? 2 : 0] : 0.0f;
-  const float tau_extra = sponge_extra_tau(a.box, a.collision, x, y, z);
+  if constexpr (!kSpongeFirst) tau_extra = sponge_extra_tau_for(a, x, y, z);
   (void)lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
   if (a.all_fields && store) write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
 
@@ -578,7 +648,7 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_general(const StepArgs<S>& a, unsigned 
     fy = a.force[n + cell];
     fz = a.force[2 * n + cell];
   }
-  const float tau_extra = sponge_extra_tau(a.box, a.collision, x, y, z);
+  const float tau_extra = sponge_extra_tau_for(a, x, y, z);
   const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
 
   bool boundary = false;
@@ -679,7 +749,7 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_x_edge(const StepArgs<S>& a, unsigned c
     fy = a.force[n + cell];
     fz = a.force[2 * n + cell];
   }
-  const float tau_extra = sponge_extra_tau(a.box, a.collision, x, y, z);
+  const float tau_extra = sponge_extra_tau_for(a, x, y, z);
   const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
 
   if (rank_lo != kRankCell || rank_hi != kRankCell) {

@@ -150,6 +150,7 @@ StepArgs<S> LbmCuda::args(S* f) const {
   for (int i = 0; i < 27; ++i) a.inlet[i] = inlet_[i];
   if (params_.q() == 27) set_interior_bases<lbm::D3Q27>(a);
   else set_interior_bases<lbm::D3Q19>(a);
+  set_sponge_layer(a);
   return a;
 }
 

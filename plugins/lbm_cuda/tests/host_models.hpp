@@ -236,6 +236,7 @@ class AaHost {
     const auto inlet = inflow_equilibrium<VS>(s_);
     for (int i = 0; i < VS::Q; ++i) a.inlet[i] = inlet[std::size_t(i)];
     set_interior_bases<VS>(a);  // the table the GPU reads (tests of the interior form cover it)
+    set_sponge_layer(a);
     return a;
   }
 

@@ -189,6 +189,37 @@ TEST(AaPattern, BoxesExerciseBothForms) {
   EXPECT_TRUE(interior_inside_sponge);
 }
 
+TEST(AaPattern, BranchFreeSpongeIsTheLatticeIncrement) {
+  // The FP16 kernels' table form of the absorbing layer (sponge_extra_tau_from_table()) against
+  // lattice.hpp's sponge_tau_increment(), bit for bit, in every cell of every box (all face
+  // kinds on every axis), for a layer thinner and thicker than the boxes, and off.
+  long inside = 0, outside = 0;
+  for (const BoxCase& b : kBoxes)
+    for (int cells : {0, 1, 3, 7, lbm::kMaxSpongeCells}) {
+      LatticeSetup s = make_setup(b, 0.8f, 0.0f, false, 1u);
+      s.collision.sponge_cells = cells;
+      StepArgs<__half> a;
+      a.box = s.box;
+      a.collision = s.collision;
+      set_sponge_layer(a);
+      for (int z = 0; z < b.n[2]; ++z)
+        for (int y = 0; y < b.n[1]; ++y)
+          for (int x = 0; x < b.n[0]; ++x) {
+            const float expected = lbm::sponge_tau_increment(s.box, s.collision, x, y, z);
+            const float got = sponge_extra_tau_from_table(a, x, y, z);
+            EXPECT_EQ(std::memcmp(&got, &expected, sizeof(float)), 0)
+                << b.name << " sponge_cells " << cells << " cell " << x << "," << y << "," << z << ": " << got
+                << " vs " << expected;
+            (expected > 0.0f ? inside : outside) += 1;
+          }
+    }
+  EXPECT_GT(inside, 100);  // both sides of the layer were compared
+  EXPECT_GT(outside, 100);
+  StepArgs<__half> a;
+  a.collision.sponge_cells = lbm::kMaxSpongeCells + 1;
+  EXPECT_THROW(set_sponge_layer(a), std::out_of_range);
+}
+
 TEST(AaPattern, D3Q19BgkMatchesPullStep) {
   check_all_boxes<lbm::D3Q19, CollisionModel::BGK, LesModel::None, false>(0.8f, 0.0f);
   check_all_boxes<lbm::D3Q19, CollisionModel::BGK, LesModel::None, true>(0.8f, 0.0f);

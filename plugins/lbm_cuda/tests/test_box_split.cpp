@@ -82,6 +82,7 @@ struct SplitHost {
     const auto inlet = inflow_equilibrium<VS>(s);
     for (int i = 0; i < VS::Q; ++i) a.inlet[i] = inlet[std::size_t(i)];
     set_interior_bases<VS>(a);  // the interior form's pointer table, as LbmCuda::args() sets it
+    set_sponge_layer(a);
     return a;
   }
 

@@ -316,6 +316,17 @@ RHEO_HD RHEO_LBM_INLINE void nonequilibrium_stress(const T f[VS::Q], const T feq
 // At tau -> 1/2 the equilibrium inlet and the zero-gradient outflow reflect grid-scale noise
 // that nothing damps; the layer absorbs it (without it, uniform flow at the paper's 0.59 m/s
 // diverges within ~1500 steps; see the lbm_cpu README).
+// The schema's limit of sponge_cells (backends size their tables by it).
+inline constexpr int kMaxSpongeCells = 64;
+
+RHEO_HD RHEO_LBM_INLINE bool is_open_face(FaceKind k) { return k == FaceKind::Inlet || k == FaceKind::Outflow; }
+
+// The ramp at distance d in [0, sponge_cells] (0 at d = sponge_cells): every backend's one formula.
+RHEO_HD RHEO_LBM_INLINE float sponge_ramp(const CollisionParams& p, int d) {
+  const float r = 1.0f - float(d) / float(p.sponge_cells);
+  return p.sponge_tau * r * r;
+}
+
 RHEO_HD inline float sponge_tau_increment(const BoxBoundary& b, const CollisionParams& p, int x, int y, int z) {
   if (p.sponge_cells <= 0) return 0.0f;
   const int c[3] = {x, y, z};
@@ -326,8 +337,7 @@ RHEO_HD inline float sponge_tau_increment(const BoxBoundary& b, const CollisionP
     if ((hi == FaceKind::Inlet || hi == FaceKind::Outflow) && b.n[a] - 1 - c[a] < d) d = b.n[a] - 1 - c[a];
   }
   if (d >= p.sponge_cells) return 0.0f;
-  const float r = 1.0f - float(d) / float(p.sponge_cells);
-  return p.sponge_tau * r * r;
+  return sponge_ramp(p, d);
 }
 
 // Smagorinsky: nu_t = (C_s dx)^2 |S|, |S| = sqrt(2 S:S), with S taken locally from Pi

@@ -66,7 +66,7 @@ Schema lbm_schema() {
       .range(1e-4, 10.0);
   s.integer("sponge_cells", "cells", 8,
             "absorbing layer at the inlet and outflow faces: tau rises over this many cells (0: off)")
-      .range(0, 64);
+      .range(0, kMaxSpongeCells);
   s.real("sponge_tau", "1", 0.05, "tau increase on the open faces (quadratic ramp over sponge_cells)")
       .range(0.0, 2.0);
   for (const char* key : kFaceKeys)

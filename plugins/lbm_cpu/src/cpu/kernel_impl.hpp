@@ -153,11 +153,8 @@ void step_rows(const StepArgs& a) {
     float* vel_rows = force_rows + 3 * std::size_t(nxp);            // 3 rows
     float* sponge_row = vel_rows + 3 * std::size_t(nxp);            // 1 row
     const int S = a.collision.sponge_cells > 0 && a.collision.sponge_tau > 0.0f ? a.collision.sponge_cells : 0;
-    float sponge_table[65];  // sponge_cells <= 64 (schema)
-    for (int d = 0; d < S && d < 65; ++d) {
-      const float r = 1.0f - float(d) / float(S);
-      sponge_table[d] = a.collision.sponge_tau * r * r;  // as sponge_tau_increment()
-    }
+    float sponge_table[kMaxSpongeCells + 1];
+    for (int d = 0; d < S && d <= kMaxSpongeCells; ++d) sponge_table[d] = sponge_ramp(a.collision, d);
 #pragma omp for collapse(2) schedule(static)
     for (int z = 0; z < nz; ++z) {
       for (int y = 0; y < ny; ++y) {
