@@ -306,20 +306,25 @@ void set_sponge_layer(StepArgs<S>& a) {
 }
 
 // Which step kernels read the absorbing layer from the table (sponge_extra_tau_from_table()),
-// and where the interior form takes it: the FP16 kernels, whose step is bound by instruction issue
-// more than by DRAM (0.70 of the copy rate). Session 13 (PERFORMANCE.md "Session 13", H200, same
-// card, against may_be_in_sponge() after the conversions): FP16 256^3 open box +1.6% with the
-// table before the conversions of the loaded populations (31,900 -> 32,397 MLUPS; paper grid
-// +2.9%, periodic box -2.1%); with the table after them -1.0% (periodic -5%), the branch-free
-// division before +1.5%, may_be_in_sponge() before +1.6% (paper +0.2%); with the force field the
-// table after +4.5% (paper grid + force + fields 20,330 -> 21,245). The FP32 kernels keep
-// may_be_in_sponge() and their SASS (FP32 is DRAM-bound: the layer measured free, session 11).
-RHEO_HD constexpr bool sponge_table_in(bool fp16) { return fp16; }
-RHEO_HD constexpr bool sponge_before_conversion_in(bool fp16, bool force) { return fp16 && !force; }
+// and where the interior form takes it: per kernel the faster of the two forms on the H100
+// (PERFORMANCE.md "Session 13", run C: 194db4b, the table in every FP16 kernel, against 0ed4ad0,
+// may_be_in_sponge() everywhere, same card). The table wins where the step does the most
+// arithmetic per byte: D3Q27 FP16 +10.0% (17,125 -> 18,831 MLUPS at 256^3), D3Q19 FP16 with the
+// force field +2.6% (paper grid + force + fields 18,539 -> 19,018). It loses in the D3Q19 FP16
+// kernels without force field (256^3 open box -0.6%, paper grid -1.3%, periodic box -2.7%),
+// although their interior form runs 766 SASS instructions instead of 871 and the H200 measured
+// +1.6% (session 13 runs A, B): at 0.70 of the H100's copy rate the schedule of the loads decides,
+// not the issue count. Those kernels and all FP32 kernels keep may_be_in_sponge(), after the
+// conversions of the loaded populations (their SASS is 0ed4ad0's). In the D3Q27 FP16 interior form
+// without force field the table goes before the conversions (the form run C measured).
+RHEO_HD constexpr bool sponge_table_in(bool fp16, bool force, int q) { return fp16 && (force || q != 19); }
+RHEO_HD constexpr bool sponge_before_conversion_in(bool fp16, bool force, int q) {
+  return sponge_table_in(fp16, force, q) && !force;
+}
 
-template <class S>
+template <class VS, class S, bool FORCE>
 RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau_for(const StepArgs<S>& a, int x, int y, int z) {
-  if constexpr (sponge_table_in(sizeof(S) == 2))
+  if constexpr (sponge_table_in(sizeof(S) == 2, FORCE, VS::Q))
     return sponge_extra_tau_from_table(a, x, y, z);
   else
     return sponge_extra_tau(a.box, a.collision, x, y, z);
@@ -487,16 +492,16 @@ RHEO_HD RHEO_LBM_INLINE void finish_interior(const StepArgs<S>& a, unsigned cell
   using St = Storage<S>;
   // The absorbing layer first or after the conversions: in source order is where ptxas schedules
   // it (sponge_before_conversion_in(); the same value either way).
-  constexpr bool kSpongeFirst = sponge_before_conversion_in(sizeof(S) == 2, FORCE);
+  constexpr bool kSpongeFirst = sponge_before_conversion_in(sizeof(S) == 2, FORCE, Q);
   float tau_extra = 0.0f;
-  if constexpr (kSpongeFirst) tau_extra = sponge_extra_tau_for(a, x, y, z);
+  if constexpr (kSpongeFirst) tau_extra = sponge_extra_tau_for<VS, S, FORCE>(a, x, y, z);
   float f[Q];
   RHEO_UNROLL
   for (int i = 0; i < Q; ++i) f[i] = St::load(&l.f[i]);
   const float fx = FORCE ? l.force[0] : 0.0f;
   const float fy = FORCE ? l.force[FORCE ? 1 : 0] : 0.0f;
   const float fz = FORCE ? l.force[FORCE ? 2 : 0] : 0.0f;
-  if constexpr (!kSpongeFirst) tau_extra = sponge_extra_tau_for(a, x, y, z);
+  if constexpr (!kSpongeFirst) tau_extra = sponge_extra_tau_for<VS, S, FORCE>(a, x, y, z);
   (void)lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
   if (a.all_fields && store) write_fields_from_post_collision<VS, S>(a, cell, f, fx, fy, fz);
 
@@ -648,7 +653,7 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_general(const StepArgs<S>& a, unsigned 
     fy = a.force[n + cell];
     fz = a.force[2 * n + cell];
   }
-  const float tau_extra = sponge_extra_tau_for(a, x, y, z);
+  const float tau_extra = sponge_extra_tau_for<VS, S, FORCE>(a, x, y, z);
   const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
 
   bool boundary = false;
@@ -749,7 +754,7 @@ RHEO_HD RHEO_LBM_INLINE void update_cell_x_edge(const StepArgs<S>& a, unsigned c
     fy = a.force[n + cell];
     fz = a.force[2 * n + cell];
   }
-  const float tau_extra = sponge_extra_tau_for(a, x, y, z);
+  const float tau_extra = sponge_extra_tau_for<VS, S, FORCE>(a, x, y, z);
   const lbm::CellState<float> state = lbm::collide<VS, M, LES, FORCE>(f, fx, fy, fz, a.collision, tau_extra);
 
   if (rank_lo != kRankCell || rank_hi != kRankCell) {
