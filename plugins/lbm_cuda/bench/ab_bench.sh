@@ -57,12 +57,12 @@ if [[ ${#cases[@]} -eq 0 ]]; then
 fi
 
 out="${OUT:-$root/ab-out}"; work="$root/build-ab"; logs="$work/logs"
-mkdir -p "$out" "$logs"
+rm -rf "$logs"; mkdir -p "$out" "$logs"   # a rerun must not summarise an earlier run's rounds
 save() { tar -czf "$out/ab.tgz" -C "$logs" . 2>/dev/null || true; }
 trap save EXIT
 [[ -d "$base/.offline" ]] || cp -r "$root/.offline" "$base/.offline"
 {
-  nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1
+  (nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv) 2>&1 || echo "nvidia-smi failed"
   echo "A (baseline): $(cat "$base/.ab-revision" 2>/dev/null || echo unknown)"
   echo "B (this checkout): $(git -C "$root" rev-parse HEAD 2>/dev/null || echo unknown)"
 } | tee "$logs/machine.txt"
@@ -87,7 +87,9 @@ for ((r = 1; r <= rounds; ++r)); do
   for v in A B; do
     timeout 300 "$work/$v/plugins/lbm_cuda/bench/lbm_cuda_bench" --steps "$steps" "${case_args[@]}" \
       > "$logs/bench-$v-$r.jsonl" 2> "$logs/bench-$v-$r.txt"
-    echo "bench $v round $r rc=$? after $((SECONDS - t0)) s"
+    rc=$?
+    echo "bench $v round $r rc=$rc after $((SECONDS - t0)) s"
+    [[ $rc -eq 0 ]] || grep -iE "error|fail" "$logs/bench-$v-$r.txt" | head -3
     save
   done
 done
@@ -114,6 +116,8 @@ for c in cases:
     mb = statistics.median(b) if b else float("nan")
     ratio = f"{mb / ma:8.4f}" if a and b else "     n/a"
     print(f"{c:36s} {ma:10.0f}  {mb:10.0f}  {ratio}   ({' '.join(f'{x:.0f}' for x in a)} | {' '.join(f'{x:.0f}' for x in b)})")
+if not mlups:
+    print("no bench results (see bench-*.txt)")
 if copy:
     print(f"copy bandwidth in the same runs: {min(copy):.0f}-{max(copy):.0f} GB/s")
 EOF
