@@ -277,7 +277,7 @@ RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau(const lbm::BoxBoundary& box, cons
 // every warp plus the increment's ~50 (a division) in the warps near an open face (a third of the
 // interior warps of the 256^3 open box), all branches: the FP16 interior form 871 -> 766.
 template <class S>
-RHEO_HD RHEO_LBM_INLINE int sponge_distance(const StepArgs<S>& a, int x, int y, int z) {
+RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau_from_table(const StepArgs<S>& a, int x, int y, int z) {
   const int c[3] = {x, y, z};
   int d = a.collision.sponge_cells;
   RHEO_UNROLL
@@ -286,23 +286,7 @@ RHEO_HD RHEO_LBM_INLINE int sponge_distance(const StepArgs<S>& a, int x, int y, 
     d = lo < d ? lo : d;
     d = hi < d ? hi : d;
   }
-  return d;
-}
-
-template <class S>
-RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau_from_table(const StepArgs<S>& a, int x, int y, int z) {
-  return a.sponge_ramp_table[sponge_distance(a, x, y, z)];
-}
-
-// The same value with the table load predicated on being inside the layer (ptxas predicates it,
-// no branch): the cells outside the layer load nothing. The D3Q19 FP16 kernels without force
-// field use it (sponge_extra_tau_for()); see sponge_table_in() for the measurements.
-template <class S>
-RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau_in_layer(const StepArgs<S>& a, int x, int y, int z) {
-  const int d = sponge_distance(a, x, y, z);
-  float t = 0.0f;
-  if (d < a.collision.sponge_cells) t = a.sponge_ramp_table[d];
-  return t;
+  return a.sponge_ramp_table[d];
 }
 
 // Fills StepArgs' absorbing-layer tables from box and collision (call after setting those).
@@ -330,12 +314,9 @@ void set_sponge_layer(StepArgs<S>& a) {
 // kernels without force field (256^3 open box -0.6%, paper grid -1.3%, periodic box -2.7%),
 // although their interior form runs 766 SASS instructions instead of 871 and the H200 measured
 // +1.6% (session 13 runs A, B): at 0.70 of the H100's copy rate the schedule of the loads decides,
-// not the issue count. Those kernels take sponge_extra_tau_in_layer() instead, the table load only
-// inside the layer: the H200 measured +2.4% in the 256^3 open box, +3.3% on the paper grid and
-// -1.0% in the periodic box against may_be_in_sponge() (PERFORMANCE.md "Session 15", run D).
-// All FP32 kernels keep may_be_in_sponge(), after the conversions of the loaded populations. In
-// the D3Q27 FP16 interior form without force field the table goes before the conversions (the
-// form run C measured).
+// not the issue count. Those kernels and all FP32 kernels keep may_be_in_sponge(), after the
+// conversions of the loaded populations (their SASS is 0ed4ad0's). In the D3Q27 FP16 interior form
+// without force field the table goes before the conversions (the form run C measured).
 RHEO_HD constexpr bool sponge_table_in(bool fp16, bool force, int q) { return fp16 && (force || q != 19); }
 RHEO_HD constexpr bool sponge_before_conversion_in(bool fp16, bool force, int q) {
   return sponge_table_in(fp16, force, q) && !force;
@@ -345,8 +326,6 @@ template <class VS, class S, bool FORCE>
 RHEO_HD RHEO_LBM_INLINE float sponge_extra_tau_for(const StepArgs<S>& a, int x, int y, int z) {
   if constexpr (sponge_table_in(sizeof(S) == 2, FORCE, VS::Q))
     return sponge_extra_tau_from_table(a, x, y, z);
-  else if constexpr (sizeof(S) == 2)
-    return sponge_extra_tau_in_layer(a, x, y, z);
   else
     return sponge_extra_tau(a.box, a.collision, x, y, z);
 }

@@ -190,10 +190,9 @@ TEST(AaPattern, BoxesExerciseBothForms) {
 }
 
 TEST(AaPattern, BranchFreeSpongeIsTheLatticeIncrement) {
-  // The FP16 kernels' table forms of the absorbing layer (sponge_extra_tau_from_table(),
-  // sponge_extra_tau_in_layer()) against lattice.hpp's sponge_tau_increment(), bit for bit, in
-  // every cell of every box (all face kinds on every axis), for a layer thinner and thicker than
-  // the boxes, and off.
+  // The FP16 kernels' table form of the absorbing layer (sponge_extra_tau_from_table()) against
+  // lattice.hpp's sponge_tau_increment(), bit for bit, in every cell of every box (all face
+  // kinds on every axis), for a layer thinner and thicker than the boxes, and off.
   long inside = 0, outside = 0;
   for (const BoxCase& b : kBoxes)
     for (int cells : {0, 1, 3, 7, lbm::kMaxSpongeCells}) {
@@ -211,10 +210,6 @@ TEST(AaPattern, BranchFreeSpongeIsTheLatticeIncrement) {
             EXPECT_EQ(std::memcmp(&got, &expected, sizeof(float)), 0)
                 << b.name << " sponge_cells " << cells << " cell " << x << "," << y << "," << z << ": " << got
                 << " vs " << expected;
-            const float in_layer = sponge_extra_tau_in_layer(a, x, y, z);
-            EXPECT_EQ(std::memcmp(&in_layer, &expected, sizeof(float)), 0)
-                << b.name << " sponge_cells " << cells << " cell " << x << "," << y << "," << z
-                << " (in-layer form): " << in_layer << " vs " << expected;
             (expected > 0.0f ? inside : outside) += 1;
           }
     }
