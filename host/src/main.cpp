@@ -314,14 +314,8 @@ int main(int argc, char** argv) {
   } catch (const ConfigError& e) {
     std::cerr << e.what() << "\n";
     return kExitError;
-  } catch (const rheo::Error& e) {
-    const std::string what = e.what();
-    // Messages that already carry a location ("FILE:LINE:COL: error: ...") are printed as they are.
-    const bool located = what.starts_with("error:") || what.find(": error: ") != std::string::npos;
-    std::cerr << (located ? "" : "error: ") << what << "\n";
-    return kExitError;
   } catch (const std::exception& e) {
-    std::cerr << "error: " << e.what() << "\n";
+    std::cerr << error_line(e.what()) << "\n";
     return kExitError;
   }
   return kExitError;

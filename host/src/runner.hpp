@@ -7,6 +7,7 @@
 
 #include <array>
 #include <filesystem>
+#include <string>
 
 namespace rheo::host {
 
@@ -30,6 +31,13 @@ struct FluidBenchOptions {
   bool force_field = false;        // the step reads a force field, as in a coupled run
   bool fields_every_step = false;  // density/velocity written every step, as a coupler needs them
 };
+
+// A failure as the line the user reads: "error: " in front unless the message already carries it
+// after its location ("FILE:LINE:COL: error: ...", rheo::ConfigError).
+inline std::string error_line(const std::string& what) {
+  const bool located = what.starts_with("error:") || what.find(": error: ") != std::string::npos;
+  return located ? what : "error: " + what;
+}
 
 // `rheo bench fluid`: MLUPS, bytes per cell, measured copy bandwidth, roofline fraction.
 int bench_fluid(const FluidBenchOptions& options, Logger& log);

@@ -106,7 +106,7 @@ int bench_fluid(const FluidBenchOptions& options, Logger& log) {
     std::fflush(stdout);
     return 0;
   } catch (const std::exception& e) {
-    std::cerr << "error: " << e.what() << std::endl;
+    std::cerr << error_line(e.what()) << std::endl;
     return 1;
   }
 }

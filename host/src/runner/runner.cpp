@@ -632,7 +632,7 @@ int run_scene(const ResolvedScene& scene, const RunOptions& options, Logger& log
     return runner.run();
   } catch (const std::exception& e) {
     // Results so far are on disk (every CSV row is flushed as it is written).
-    std::cerr << "error: " << e.what() << std::endl;
+    std::cerr << error_line(e.what()) << std::endl;
     return 1;
   }
 }

@@ -297,7 +297,8 @@ TEST(RunScene, ATaskWithActionsNeedsAnAgent) {
   testing::internal::CaptureStderr();
   EXPECT_EQ(run(t, dir), 1);
   const std::string err = testing::internal::GetCapturedStderr();
-  EXPECT_NE(err.find("test.toml:1:1"), std::string::npos) << err;
+  // The located message as it is, without a second "error: " in front of the location.
+  EXPECT_EQ(err.rfind("test.toml:1:1: error: ", 0), 0u) << err;
   EXPECT_NE(err.find("add an [agent] section"), std::string::npos) << err;
 }
 
