@@ -23,6 +23,13 @@ Json bound(const std::optional<double>& b) {
   return *b;
 }
 
+// "int[]", or "int[3]" for a list of fixed length.
+std::string type_of(const ParamSpec& p) {
+  std::string type = to_string(p.type);
+  if (p.length && type.ends_with("[]")) type.insert(type.size() - 1, std::to_string(p.length));
+  return type;
+}
+
 std::string range_of(const ParamSpec& p) {
   if (!p.choices.empty()) {
     std::string s;
@@ -60,6 +67,7 @@ std::string plugins_json(const PluginRegistry& registry) {
       Json param;
       param["name"] = s.name;
       param["type"] = to_string(s.type);
+      param["length"] = s.length ? Json(s.length) : Json(nullptr);
       param["unit"] = s.unit;
       param["required"] = s.required();
       param["default"] = s.default_value ? to_json(*s.default_value) : Json(nullptr);
@@ -99,7 +107,7 @@ std::string plugins_text(const PluginRegistry& registry) {
     }
     out << "  parameters:\n";
     for (const auto& s : p.schema.params()) {
-      out << "    " << s.name << " : " << to_string(s.type);
+      out << "    " << s.name << " : " << type_of(s);
       if (!s.unit.empty()) out << " [" << s.unit << "]";
       out << " = " << (s.default_value ? format_value(*s.default_value) : std::string("(required)"));
       out << "  range " << range_of(s) << "\n      " << s.doc << "\n";

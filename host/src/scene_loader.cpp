@@ -189,9 +189,12 @@ std::string expected_type(const ParamSpec& p) {
     case ParamType::Int: return "an integer";
     case ParamType::Real: return "a number";
     case ParamType::String: return "a string";
-    case ParamType::RealList: return "an array of numbers";
-    case ParamType::IntList: return "an array of integers";
-    case ParamType::StringList: return "an array of strings";
+    case ParamType::RealList:
+    case ParamType::IntList:
+    case ParamType::StringList: {
+      const char* elements = p.type == ParamType::RealList ? "numbers" : p.type == ParamType::IntList ? "integers" : "strings";
+      return "an array of " + (p.length ? std::to_string(p.length) + " " : std::string()) + elements;
+    }
   }
   return "?";
 }
@@ -619,6 +622,11 @@ class Validator {
                             ", but an element is " + describe(element));
             return std::nullopt;
           }
+        }
+        if (const std::size_t count = reals.size() + ints.size() + strings.size(); p.length && count != p.length) {
+          fail(where, what + " must be " + expected_type(p) + (p.unit.empty() ? "" : " (" + p.unit + ")") + ", not " +
+                          std::to_string(count) + (count == 1 ? " element" : " elements"));
+          return std::nullopt;
         }
         if (p.type == ParamType::RealList) return Value{std::move(reals)};
         if (p.type == ParamType::IntList) return Value{std::move(ints)};

@@ -149,9 +149,26 @@ TEST_F(Cli, WrongElementTypeInList) {
   const auto file = scene(std::string(kValidScene) + "cells = [4, 4.5, 4]\n");
   const auto r = run("check " + file + fixtures());
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.output.find(file + ":7:9: error: [task] cells must be an array of integers (1), but an element is the float 4.5"),
+  EXPECT_NE(r.output.find(file + ":7:9: error: [task] cells must be an array of 3 integers (1), but an element is the float 4.5"),
             std::string::npos)
       << r.output;
+}
+
+TEST_F(Cli, WrongListLengthNamesTheLength) {
+  // cells declares length 3; weights declares none, so any number of elements passes.
+  const auto file = scene(std::string(kValidScene) + "cells = [4, 4]\nweights = [0.5, 0.25, 0.125]\n");
+  const auto r = run("check " + file + fixtures());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find(file + ":7:9: error: [task] cells must be an array of 3 integers (1), not 2 elements"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(r.output.find("weights"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("1 error"), std::string::npos) << r.output;
+
+  const auto set = run("check " + scene(kValidScene, "valid.toml") + fixtures() + " --set 'task.cells=[1,2,3,4]'");
+  EXPECT_EQ(set.code, 1);
+  EXPECT_NE(set.output.find("[task] cells must be an array of 3 integers (1), not 4 elements"), std::string::npos)
+      << set.output;
 }
 
 TEST_F(Cli, OutOfRangeNamesTheRange) {
@@ -337,6 +354,10 @@ TEST_F(Cli, PluginsJsonIsValidAndComplete) {
   EXPECT_EQ(gain["min"], 0.0);
   EXPECT_EQ(gain["max"], 10.0);
   EXPECT_EQ(gain["doc"], "a bounded real");
+  EXPECT_TRUE(gain["length"].is_null());
+  EXPECT_EQ(probe["parameters"][5]["name"], "cells");
+  EXPECT_EQ(probe["parameters"][5]["length"], 3);
+  EXPECT_TRUE(probe["parameters"][4]["length"].is_null());  // weights: any number of elements
   const auto& mode = probe["parameters"][2];
   EXPECT_EQ(mode["choices"], nlohmann::json::array({"fast", "slow", "careful"}));
   const auto& target = probe["parameters"][7];

@@ -12,7 +12,7 @@ rheo::Schema probe_schema() {
   s.string("mode", "fast", "a string with choices").choices({"fast", "slow", "careful"});
   s.boolean("enabled", true, "a boolean");
   s.reals("weights", "1", {0.5, 0.25}, "a list of reals, each in [0, 1]").range(0.0, 1.0);
-  s.integers("cells", "1", {4, 4, 4}, "a list of integers, each >= 1").min(1);
+  s.integers("cells", "1", {4, 4, 4}, "a list of 3 integers, each >= 1").min(1).length(3);
   s.strings("tags", {"a"}, "a list of strings");
   s.real("target", "m", 0.0, "a required real").required();
   return s;

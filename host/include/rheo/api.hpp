@@ -22,7 +22,8 @@
 // 2: Body gained the implicit coupling (implicit_coupling, solve_coupled_step) and the skinning
 //    rig for couplers that move markers themselves (skinning_rig, link_frames,
 //    solve_coupled_step_reduced).
-#define RHEO_API_VERSION_DEFAULT 2
+// 3: ParamSpec gained `length` (a list's exact number of elements, checked by the host).
+#define RHEO_API_VERSION_DEFAULT 3
 #ifndef RHEO_API_VERSION
 #define RHEO_API_VERSION RHEO_API_VERSION_DEFAULT
 #endif

@@ -4,6 +4,7 @@
 
 #include <rheo/api.hpp>
 
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -39,6 +40,7 @@ struct ParamSpec {
   std::optional<double> min, max;     // inclusive bounds for numbers (and each list element)
   std::vector<std::string> choices;   // allowed values for String / StringList, when restricted
   std::string doc;                    // one line
+  std::size_t length = 0;             // lists: the exact number of elements (0: any number)
 
   bool required() const { return !default_value.has_value(); }
 };
@@ -46,6 +48,7 @@ struct ParamSpec {
 // Fluent construction, so schemas read as tables:
 //   Schema s;
 //   s.real("viscosity", "m^2/s", 1e-6, "kinematic viscosity").range(1e-8, 1.0);
+//   s.integers("cells", "1", {200, 200, 50}, "cells along x, y, z").range(4, 4096).length(3);
 class Schema {
  public:
   class Builder {
@@ -56,6 +59,7 @@ class Schema {
     Builder& max(double hi) { p_.max = hi; return *this; }
     Builder& choices(std::vector<std::string> c) { p_.choices = std::move(c); return *this; }
     Builder& required() { p_.default_value.reset(); return *this; }
+    Builder& length(std::size_t n) { p_.length = n; return *this; }
 
    private:
     ParamSpec& p_;

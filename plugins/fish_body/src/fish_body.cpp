@@ -72,7 +72,7 @@ Schema fish_body_schema() {
   s.real("skin_blend", "1", 0.02, "half-width of the skinning blend across each joint, fraction of the length").range(0.0, 0.2);
   s.integer("substeps", "1", 4, "RK4 substeps per step (body time step = step / substeps)").range(1, 1000);
   s.real("mass_resolution", "m", 0.0005, "grid spacing of the mass-property integration").range(1e-6, 0.1);
-  s.reals("position", "m", {0.0, 0.0, 0.0}, "initial centre of mass of the head link (x, y, z)");
+  s.reals("position", "m", {0.0, 0.0, 0.0}, "initial centre of mass of the head link (x, y, z)").length(3);
   s.real("heading", "rad", 0.0, "initial yaw of the head's forward (+x) axis").range(-7.0, 7.0);
   s.reals("initial_joint_velocities", "rad/s", {}, "initial velocity of each actuated joint (empty: at rest)");
   return s;

@@ -16,16 +16,16 @@ Schema rigid_shape_schema() {
   Schema s;
   s.string("shape", "sphere", "the solid").choices({"sphere", "box", "cylinder"});
   s.real("radius", "m", 0.05, "sphere or cylinder radius").range(1e-5, 100.0);
-  s.reals("size", "m", {0.1, 0.1, 0.1}, "box edge lengths (x, y, z)").range(1e-5, 100.0);
+  s.reals("size", "m", {0.1, 0.1, 0.1}, "box edge lengths (x, y, z)").range(1e-5, 100.0).length(3);
   s.real("cylinder_length", "m", 0.1, "cylinder length along its axis").range(1e-5, 100.0);
   s.string("cylinder_axis", "z", "cylinder axis").choices({"x", "y", "z"});
   s.string("motion", "fixed", "fixed in place, prescribed (velocity + oscillation), or free (6-DOF under the fluid's wrench)")
       .choices({"fixed", "prescribed", "free"});
   s.real("density", "kg/m^3", 1000.0, "density of a free body").range(1.0, 1e6);
-  s.reals("position", "m", {0.0, 0.0, 0.0}, "initial centre (x, y, z)");
+  s.reals("position", "m", {0.0, 0.0, 0.0}, "initial centre (x, y, z)").length(3);
   s.real("heading", "rad", 0.0, "initial yaw about z").range(-7.0, 7.0);
-  s.reals("velocity", "m/s", {0.0, 0.0, 0.0}, "prescribed: constant velocity; free: initial velocity");
-  s.reals("oscillation_amplitude", "m", {0.0, 0.0, 0.0}, "prescribed: amplitude of a sinusoidal displacement");
+  s.reals("velocity", "m/s", {0.0, 0.0, 0.0}, "prescribed: constant velocity; free: initial velocity").length(3);
+  s.reals("oscillation_amplitude", "m", {0.0, 0.0, 0.0}, "prescribed: amplitude of a sinusoidal displacement").length(3);
   s.real("oscillation_frequency", "Hz", 0.0, "prescribed: frequency of the displacement").range(0.0, 1e4);
   s.boolean("planar", false, "free: move only in x, y and yaw (other components of the wrench ignored)");
   s.integer("markers", "1", 2000, "surface markers (Poisson-disk samples) for the coupler").range(10, 2000000);

@@ -17,14 +17,16 @@ Schema Ats::schema() {
       .range(0, 64);
   s.reals("target", "m", {d.target.x(), d.target.y(), d.target.z()},
           "target point p* (x, y, z); z is the swimming plane where the body is placed")
-      .range(-1e3, 1e3);
+      .range(-1e3, 1e3)
+      .length(3);
   s.real("boundary_radius", "m", d.boundary_radius, "R_B: the episode terminates when d >= R_B").range(1e-3, 1e3);
   s.real("start_radius", "m", d.start_radius, "random start: centroid uniform in the disc of this radius around p*")
       .range(0.0, 1e3);
   s.string("start", "random", "random: disc + uniform heading (training); fixed: start_offset, start_heading")
       .choices({"random", "fixed"});
   s.reals("start_offset", "m", {d.start_offset.x(), d.start_offset.y()}, "fixed start: centroid - target (x, y)")
-      .range(-1e3, 1e3);
+      .range(-1e3, 1e3)
+      .length(2);
   s.real("start_heading", "rad", d.start_heading, "fixed start: heading (0 = +x)").range(-7.0, 7.0);
   s.real("reward_delta", "1/m", d.reward_delta, "delta in the reward 1 / (1 + delta d)").range(0.0, 1e6);
   s.integer("max_steps", "control steps", d.max_steps, "k_max: truncation after this many control steps")

@@ -19,7 +19,7 @@ Schema Pfc::schema() {
   Schema s;
   s.integer("joints", "1", d.joints, "actuated joints of the body").range(0, 64);
   s.string("path", "circle", "the path: a circle or a polyline").choices({"circle", "polyline"});
-  s.reals("circle_centre", "m", {0.0, 0.0}, "circle: centre (x, y)").range(-1e3, 1e3);
+  s.reals("circle_centre", "m", {0.0, 0.0}, "circle: centre (x, y)").range(-1e3, 1e3).length(2);
   s.real("circle_radius", "m", 1.0, "circle: radius (the paper: 1 m)").range(1e-3, 1e3);
   s.string("direction", "cw", "circle: travelled clockwise (the paper) or counter-clockwise").choices({"cw", "ccw"});
   s.real("start_angle", "rad", std::numbers::pi, "circle: polar angle of the start point (pi: the upstream side for flow toward +x)")

@@ -111,7 +111,8 @@ Schema Swim::schema() {
   s.string("segment_angle", "chord", "joint targets from the chords between joints or the midline slope")
       .choices({"chord", "slope"});
   s.reals("start", "m", {d.start.x(), d.start.y(), d.start.z()}, "start centroid (x, y) and swimming plane z")
-      .range(-1e3, 1e3);
+      .range(-1e3, 1e3)
+      .length(3);
   s.real("start_heading", "rad", d.start_heading, "start heading (0 = +x)").range(-7.0, 7.0);
   s.integer("max_steps", "control steps", d.max_steps, "episode length (truncation)").range(1, 1e7);
   s.real("measure_cycles", "tail beats", d.measure_cycles, "metrics over this many tail beats at the end")

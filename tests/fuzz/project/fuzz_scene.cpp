@@ -59,6 +59,7 @@ void load_schemas(const char* file, Registry& r) {
       spec.default_value = value_from_json(q.at("default"), spec.type);
       if (!q.at("min").is_null()) spec.min = q.at("min").get<double>();
       if (!q.at("max").is_null()) spec.max = q.at("max").get<double>();
+      if (!q.at("length").is_null()) spec.length = q.at("length").get<std::size_t>();
       spec.choices = q.at("choices").get<std::vector<std::string>>();
       spec.doc = q.at("doc").get<std::string>();
       s.add(std::move(spec));

@@ -48,8 +48,9 @@ const char* to_string(FaceKind k) {
 
 Schema lbm_schema() {
   Schema s;
-  s.integers("cells", "1", {200, 200, 50}, "cells along x, y, z (3 numbers); domain size = cells * dx")
-      .range(4, 4096);
+  s.integers("cells", "1", {200, 200, 50}, "cells along x, y, z; domain size = cells * dx")
+      .range(4, 4096)
+      .length(3);
   s.real("dx", "m", 0.02, "lattice spacing").range(1e-6, 100.0);
   s.real("dt", "s", 0.004, "time step").range(1e-9, 100.0);
   s.real("viscosity", "m^2/s", 1e-6, "kinematic viscosity of the fluid (water: 1e-6)").range(1e-12, 100.0);
@@ -77,8 +78,9 @@ Schema lbm_schema() {
         .choices({"auto", "inlet", "outflow", "periodic", "wall"});
   s.string("precision", "fp32", "population storage (lbm_cpu: fp32 only; lbm_cuda: fp32 or fp16)")
       .choices({"fp32", "fp16"});
-  s.reals("domain_center", "m", {0.0, 0.0, 0.0}, "world position of the centre of the box (3 numbers)")
-      .range(-1e6, 1e6);
+  s.reals("domain_center", "m", {0.0, 0.0, 0.0}, "world position of the centre of the box (x, y, z)")
+      .range(-1e6, 1e6)
+      .length(3);
   s.real("max_speed", "m/s", 0.6,
          "largest background flow speed the run will set: checked for stability, used in the units report")
       .range(0.0, 1e3);
