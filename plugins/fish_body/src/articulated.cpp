@@ -272,14 +272,17 @@ std::vector<Transform> Model::kinematics(const VecX& q) const {
   return X0;
 }
 
+Vec6 Model::joint_velocity(int i, const VecX& v) const {
+  if (axis_[i] < 0) return v.segment<6>(iv_[i]);
+  Vec6 vJ = Vec6::Zero();
+  vJ[axis_[i]] = v[iv_[i]];
+  return vJ;
+}
+
 std::vector<Vec6> Model::velocities(const VecX& q, const VecX& v) const {
   std::vector<Vec6> vel(bodies_.size());
   for (int i = 0; i < num_bodies(); ++i) {
-    Vec6 vJ = Vec6::Zero();
-    if (axis_[i] >= 0)
-      vJ[axis_[i]] = v[iv_[i]];
-    else
-      vJ = v.segment<6>(iv_[i]);
+    const Vec6 vJ = joint_velocity(i, v);
     const int p = bodies_[i].parent;
     vel[i] = p < 0 ? vJ : Vec6(transform_motion(parent_transform(i, q), vel[p]) + vJ);
   }
@@ -296,11 +299,7 @@ VecX Model::forward_dynamics(const VecX& q, const VecX& v, const VecX& tau,
   w.resize(n);
   for (int i = 0; i < n; ++i) {
     w.Xup[i] = parent_transform(i, q);
-    Vec6 vJ = Vec6::Zero();
-    if (axis_[i] >= 0)
-      vJ[axis_[i]] = v[iv_[i]];
-    else
-      vJ = v.segment<6>(iv_[i]);
+    const Vec6 vJ = joint_velocity(i, v);
     const int p = bodies_[i].parent;
     w.vel[i] = p < 0 ? vJ : Vec6(transform_motion(w.Xup[i], w.vel[p]) + vJ);
     w.c[i] = motion_cross_times(w.vel[i], vJ);  // joint motion subspaces are constant in body coordinates
@@ -385,11 +384,7 @@ VecX Model::bias_forces(const VecX& q, const VecX& v, const std::vector<Vec6>& f
   w.resize(n);
   for (int i = 0; i < n; ++i) {
     w.Xup[i] = parent_transform(i, q);
-    Vec6 vJ = Vec6::Zero();
-    if (axis_[i] >= 0)
-      vJ[axis_[i]] = v[iv_[i]];
-    else
-      vJ = v.segment<6>(iv_[i]);
+    const Vec6 vJ = joint_velocity(i, v);
     const int p = bodies_[i].parent;
     w.vel[i] = p < 0 ? vJ : Vec6(transform_motion(w.Xup[i], w.vel[p]) + vJ);
     w.a[i] = (p < 0 ? Vec6(Vec6::Zero()) : transform_motion(w.Xup[i], w.a[p])) + motion_cross_times(w.vel[i], vJ);

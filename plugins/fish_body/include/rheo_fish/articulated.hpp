@@ -106,6 +106,8 @@ class Model {
   JointKinematics joint_kinematics(int i, const VecX& q) const;
   // Parent -> body transform of body i at q (joint transform times tree transform).
   Transform parent_transform(int i, const VecX& q) const;
+  // Body i's joint velocity S_i v_i in body coordinates.
+  Vec6 joint_velocity(int i, const VecX& v) const;
   // Single-axis joints: the motion subspace is unit vector `axis` (0-2 rotation, 3-5 translation);
   // -1 for a free joint (S = identity).
   std::vector<int> axis_;
