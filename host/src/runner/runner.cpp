@@ -270,6 +270,18 @@ EpisodeResult Runner::run_episode(const std::string& phase, std::uint64_t seed, 
     recorded_.push_back(options_.run_dir / "trajectories" / (stem + ".csv"));
     traj.open(recorded_.back(), std::ios::trunc);
   }
+  auto traj_header = [&] {
+    std::ostringstream h;
+    h << "t";
+    if (Body* b = env_->body()) {
+      h << ",x,y,heading";
+      for (std::size_t j = 0; j < b->num_joints(); ++j) h << ",joint_" << j;
+    }
+    for (const auto& n : spec_.action.names) h << ",action_" << n;
+    h << ",reward,flow_direction,flow_speed";
+    for (const auto& k : info_keys) h << ",info_" << k;
+    return h.str();
+  };
   auto traj_row = [&](const StepOutcome* out) {
     if (!traj.is_open()) return;
     std::ostringstream row;
@@ -300,16 +312,7 @@ EpisodeResult Runner::run_episode(const std::string& phase, std::uint64_t seed, 
       return;
     }
     if (!header_done) {
-      std::ostringstream h;
-      h << "t";
-      if (Body* b = env_->body()) {
-        h << ",x,y,heading";
-        for (std::size_t j = 0; j < b->num_joints(); ++j) h << ",joint_" << j;
-      }
-      for (const auto& n : spec_.action.names) h << ",action_" << n;
-      h << ",reward,flow_direction,flow_speed";
-      for (const auto& k : info_keys) h << ",info_" << k;
-      traj << h.str() << '\n';
+      traj << traj_header() << '\n';
       if (!pending_first_row.empty()) traj << pending_first_row << std::string(info_keys.size(), ',') << '\n';
       header_done = true;
     }
@@ -364,16 +367,8 @@ EpisodeResult Runner::run_episode(const std::string& phase, std::uint64_t seed, 
               " control steps: " + e.what());
   }
   if (traj.is_open() && !header_done) {
-    // No step completed: write what there is.
-    std::ostringstream h;
-    h << "t";
-    if (Body* b = env_->body()) {
-      h << ",x,y,heading";
-      for (std::size_t j = 0; j < b->num_joints(); ++j) h << ",joint_" << j;
-    }
-    for (const auto& n : spec_.action.names) h << ",action_" << n;
-    h << ",reward,flow_direction,flow_speed";
-    traj << h.str() << '\n' << pending_first_row << '\n';
+    // No step completed: write what there is (no info columns are known).
+    traj << traj_header() << '\n' << pending_first_row << '\n';
   }
   r.metrics = p_.task->episode_metrics();
   r.wall = seconds_since(t0);
