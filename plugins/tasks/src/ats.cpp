@@ -59,15 +59,7 @@ Ats::Ats(const Config& c) {
   p_.flow_state = parse_flow_state(c.get<std::string>("flow_state"));
 }
 
-TaskSpec Ats::spec() const {
-  TaskSpec s;
-  s.observation = fish_observation_box(p_.joints);
-  s.action = fish_action_box(p_.joints);
-  s.needs_body = true;
-  s.needs_fluid = true;
-  s.max_steps = p_.max_steps;
-  return s;
-}
+TaskSpec Ats::spec() const { return fish_task_spec(p_.joints, p_.max_steps); }
 
 std::vector<double> Ats::reset(std::uint64_t seed, World& world) {
   Body& body = require_body(world, p_.joints, "ats");
@@ -75,11 +67,9 @@ std::vector<double> Ats::reset(std::uint64_t seed, World& world) {
   double heading;
   if (p_.random_start) {
     Random rng(seed);
-    // Uniform in the disc: radius ~ R sqrt(u) (area element r dr).
-    const double r = p_.start_radius * std::sqrt(rng.uniform());
-    const double phi = rng.uniform(-std::numbers::pi, std::numbers::pi);
+    const auto offset = rng.in_disc(p_.start_radius);
     heading = rng.uniform(-std::numbers::pi, std::numbers::pi);
-    start = p_.target.head<2>() + r * Eigen::Vector2d(std::cos(phi), std::sin(phi));
+    start = p_.target.head<2>() + Eigen::Vector2d(offset[0], offset[1]);
   } else {
     start = p_.target.head<2>() + p_.start_offset;
     heading = p_.start_heading;

@@ -98,6 +98,16 @@ Box fish_action_box(int joints) {
   return b;
 }
 
+TaskSpec fish_task_spec(int joints, int max_steps) {
+  TaskSpec s;
+  s.observation = fish_observation_box(joints);
+  s.action = fish_action_box(joints);
+  s.needs_body = true;
+  s.needs_fluid = true;
+  s.max_steps = max_steps;
+  return s;
+}
+
 void place_body_centroid(Body& body, const Eigen::Vector2d& centroid, double z, double heading) {
   body.set_root_pose(Eigen::Vector3d(centroid.x(), centroid.y(), z), heading);
   // The centroid sits behind the head: shift the root by the offset just measured.

@@ -77,26 +77,17 @@ Pfc::Pfc(const Config& c) {
 
 Pfc::Pfc(PfcParams params) : p_(std::move(params)) {}
 
-TaskSpec Pfc::spec() const {
-  TaskSpec s;
-  s.observation = fish_observation_box(p_.joints);  // identical to ATS: an ATS policy plugs in
-  s.action = fish_action_box(p_.joints);
-  s.needs_body = true;
-  s.needs_fluid = true;
-  s.max_steps = p_.max_steps;
-  return s;
-}
+// The observation is ATS's: an ATS policy plugs in.
+TaskSpec Pfc::spec() const { return fish_task_spec(p_.joints, p_.max_steps); }
 
 std::vector<double> Pfc::reset(std::uint64_t seed, World& world) {
   Body& body = require_body(world, p_.joints, "pfc");
   const PathPoint start = p_.path.at(0.0);
   Random rng(seed);
-  const double r = p_.start_position_noise * std::sqrt(rng.uniform());
-  const double phi = rng.uniform(-std::numbers::pi, std::numbers::pi);
+  const auto offset = rng.in_disc(p_.start_position_noise);
   const double dh = rng.uniform(-p_.start_heading_noise, p_.start_heading_noise);
   const double heading = std::atan2(start.tangent.y(), start.tangent.x()) + dh;
-  place_body_centroid(body, start.point + r * Eigen::Vector2d(std::cos(phi), std::sin(phi)), p_.plane_z,
-                      wrap_angle(heading));
+  place_body_centroid(body, start.point + Eigen::Vector2d(offset[0], offset[1]), p_.plane_z, wrap_angle(heading));
   steps_ = 0;
   sum_cross_ = max_cross_ = 0;
   covered_.assign(kCoverBins, 0);

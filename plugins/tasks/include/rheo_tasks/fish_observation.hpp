@@ -47,6 +47,8 @@ FishObservation fish_observation(const RobotState& robot, const Eigen::Vector2d&
 // Observation box and names for N joints; the action box: N torques normalised to [-1, 1].
 Box fish_observation_box(int joints);
 Box fish_action_box(int joints);
+// The spec of a fish task (ATS, PFC): those boxes, a body and a fluid, `max_steps` control steps.
+TaskSpec fish_task_spec(int joints, int max_steps);
 
 // Put the body so that its centroid is at `centroid` (x, y) in the plane z, heading `heading`.
 void place_body_centroid(Body& body, const Eigen::Vector2d& centroid, double z, double heading);

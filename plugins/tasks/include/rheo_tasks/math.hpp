@@ -1,6 +1,7 @@
 // Small numeric helpers shared by the tasks: angle wrapping and a portable seeded uniform draw.
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -25,6 +26,13 @@ class Random {
   // Uniform in [0, 1) from the top 53 bits.
   double uniform() { return double(engine_() >> 11) * 0x1.0p-53; }
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+  // A point uniform in the disc of `radius` about the origin: radius R sqrt(u) (the area element
+  // is r dr), then the angle; two draws in that order.
+  std::array<double, 2> in_disc(double radius) {
+    const double r = radius * std::sqrt(uniform());
+    const double phi = uniform(-std::numbers::pi, std::numbers::pi);
+    return {r * std::cos(phi), r * std::sin(phi)};
+  }
 
  private:
   std::mt19937_64 engine_;
